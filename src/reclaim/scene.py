@@ -622,6 +622,8 @@ class Observation:
         timestamp: seconds since the epoch.
         table_angle_deg: tilt of the table when this was taken (0 = flat, top-down view).
         source: where it came from (file paths), for the report.
+        meta: facts the readers found (format, organised cloud shape ``(height, width)`` as
+            ``"organized_shape"``, number of NaN/inf points dropped as ``"n_invalid"``, ...).
     """
 
     rgb: np.ndarray | None = None
@@ -632,6 +634,7 @@ class Observation:
     timestamp: float = 0.0
     table_angle_deg: float = 0.0
     source: dict[str, str] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.rgb is not None:
@@ -675,6 +678,7 @@ class Observation:
             "timestamp": self.timestamp,
             "table_angle_deg": self.table_angle_deg,
             "source": dict(self.source),
+            "meta": self.meta,
         })
 
 
