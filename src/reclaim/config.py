@@ -1,0 +1,295 @@
+"""Configuration: one pydantic model per block, and :class:`EstimatorConfig` holding them all.
+
+Every threshold the thesis tunes by hand is a field here, with its default and a one-line
+description. Resolution order: defaults, then a YAML file, then overrides (``key=value`` on the
+CLI, ``PATCH /config`` in the service). Unknown keys are refused with a "did you mean".
+
+    >>> cfg = EstimatorConfig.from_dict({"gaps": {"dbscan_eps_m": 0.008}})
+    >>> cfg.gaps.dbscan_eps_m
+    0.008
+    >>> cfg.with_overrides(["gaps.sor_k=50"]).gaps.sor_k
+    50
+"""
+
+from __future__ import annotations
+
+import difflib
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .errors import ConfigError, InputError
+
+__all__ = [
+    "BlockConfig",
+    "ScrewConfig",
+    "ComponentConfig",
+    "WireConfig",
+    "GapConfig",
+    "StereoConfig",
+    "CalibrationConfig",
+    "BookkeepingConfig",
+    "RelationsConfig",
+    "LcdConfig",
+    "EstimatorConfig",
+    "load_config",
+]
+
+
+class BlockConfig(BaseModel):
+    """Base of every block's configuration: strict keys, validated assignment."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None, *, where: str = "config"):
+        """Validate a (possibly nested) dict; unknown keys get a "did you mean"."""
+        data = {} if data is None else data
+        _check_keys(cls, data, where)
+        try:
+            return cls.model_validate(data)
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            loc = ".".join(str(p) for p in err["loc"])
+            raise ConfigError(f"{where}.{loc}: {err['msg']} (found {err.get('input')!r})") from exc
+
+    def to_dict(self) -> dict[str, Any]:
+        return self.model_dump(mode="json")
+
+    def with_overrides(self, items: list[str] | dict[str, Any], *, where: str = "override"):
+        """A copy with ``"a.b=value"`` overrides applied (values parsed as YAML scalars)."""
+        data = self.to_dict()
+        pairs = items.items() if isinstance(items, dict) else [_split(i, where) for i in items]
+        for key, value in pairs:
+            node = data
+            parts = key.split(".")
+            for p in parts[:-1]:
+                if not isinstance(node, dict) or p not in node:
+                    _unknown(p, list(node) if isinstance(node, dict) else [], f"{where} {key}")
+                node = node[p]
+            if not isinstance(node, dict) or parts[-1] not in node:
+                _unknown(parts[-1], list(node) if isinstance(node, dict) else [], f"{where} {key}")
+            node[parts[-1]] = yaml.safe_load(value) if isinstance(value, str) else value
+        return type(self).from_dict(data, where=where)
+
+    @classmethod
+    def describe(cls) -> list[tuple[str, Any, str]]:
+        """(dotted key, default, description) for every field, nested models expanded."""
+        out: list[tuple[str, Any, str]] = []
+        inst = cls()
+        for name, f in cls.model_fields.items():
+            value = getattr(inst, name)
+            if isinstance(value, BlockConfig):
+                out.extend((f"{name}.{k}", v, d) for k, v, d in type(value).describe())
+            else:
+                out.append((name, value, f.description or ""))
+        return out
+
+
+def _split(item: str, where: str) -> tuple[str, str]:
+    if "=" not in item:
+        raise ConfigError(f"{where}: expected key=value, found {item!r}")
+    k, v = item.split("=", 1)
+    return k.strip(), v.strip()
+
+
+def _unknown(key: str, known: list[str], where: str) -> None:
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.5)
+    hint = f"; did you mean {close[0]!r}?" if close else f"; known keys: {', '.join(sorted(known))}"
+    raise ConfigError(f"{where}: unknown key {key!r}{hint}")
+
+
+def _check_keys(cls: type[BaseModel], data: Any, where: str) -> None:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, found {type(data).__name__}")
+    fields = cls.model_fields
+    for key, value in data.items():
+        if key not in fields:
+            _unknown(str(key), list(fields), where)
+        ann = fields[key].annotation
+        if isinstance(ann, type) and issubclass(ann, BaseModel) and isinstance(value, dict):
+            _check_keys(ann, value, f"{where}.{key}")
+
+
+# ------------------------------------------------------------------------------------------
+# blocks
+# ------------------------------------------------------------------------------------------
+
+
+class ScrewConfig(BlockConfig):
+    """Screw candidates (Hough gradient), screw/artefact detector and head-type classifier."""
+
+    enabled: bool = Field(True, description="run the screw block")
+    hough_method: Literal["gradient", "gradient_alt"] = Field(
+        "gradient", description="OpenCV HOUGH_GRADIENT or HOUGH_GRADIENT_ALT")
+    dp: float = Field(1.0, gt=0, description="inverse accumulator resolution (cv2.HoughCircles dp)")
+    min_dist_px: float = Field(20.0, gt=0, description="minimum distance between circle centres (px)")
+    param1: float = Field(100.0, gt=0, description="Canny high threshold (ALT: gradient threshold)")
+    param2: float = Field(30.0, gt=0, description="accumulator threshold (ALT: circle perfectness 0..1)")
+    min_radius_px: int = Field(8, ge=0, description="smallest head radius (px), unless given in mm")
+    max_radius_px: int = Field(60, ge=0, description="largest head radius (px), unless given in mm")
+    min_radius_mm: float | None = Field(None, gt=0, description="smallest head radius in mm (uses the calibration)")
+    max_radius_mm: float | None = Field(None, gt=0, description="largest head radius in mm (uses the calibration)")
+    work_width_px: int = Field(1600, gt=0, description="image width the Hough runs at (the photo is scaled)")
+    blur_ksize: int = Field(5, ge=1, description="median blur kernel before Hough (odd)")
+    roi_xyxy: list[float] | None = Field(None, description="device region [x0, y0, x1, y1] px; None = whole image")
+    auto_roi: bool = Field(True, description="find the device region automatically when roi_xyxy is None")
+    crop_margin: float = Field(0.25, ge=0, description="margin around a candidate crop, as a fraction of its radius")
+    input_size: int = Field(96, gt=0, description="classifier input size (px)")
+    ensemble_weights: list[float] = Field([1.2, 0.8], description="weights of the detector ensemble members")
+    detector_threshold: float = Field(0.8, description="ensemble score above which a candidate is a screw")
+    type_threshold: float = Field(0.0, ge=0, le=1, description="minimum head-type confidence to report a type")
+    detector_weights: str | None = Field(None, description="detector weights file; None = shipped")
+    classifier_weights: str | None = Field(None, description="head-type weights file; None = shipped")
+
+
+class ComponentConfig(BlockConfig):
+    """Component instance segmentation (Mask R-CNN on EfficientNet-Lite FPN)."""
+
+    enabled: bool = Field(True, description="run the component block")
+    family: Literal["hdd", "gpu", "auto"] = Field("hdd", description="device family (taxonomy)")
+    score_threshold: float = Field(0.5, ge=0, le=1, description="minimum detection score")
+    mask_threshold: float = Field(0.5, ge=0, le=1, description="mask probability threshold")
+    internal_size: int = Field(640, gt=0, description="longest side the network sees (px)")
+    tile: bool = Field(False, description="tile the photo for small parts")
+    max_detections: int = Field(100, gt=0, description="at most this many instances")
+    weights: str | None = Field(None, description="weights file; None = shipped")
+
+
+class WireConfig(BlockConfig):
+    """Wire segmentation (UNet) and wire segments / cut points."""
+
+    enabled: bool = Field(True, description="run the wire block")
+    tile_size: int = Field(512, gt=0, description="tile size at the training resolution (px)")
+    tile_overlap: int = Field(64, ge=0, description="overlap between tiles (px)")
+    threshold: float = Field(0.5, ge=0, le=1, description="wire probability threshold")
+    min_segment_px: int = Field(200, ge=0, description="smallest wire segment kept (pixels)")
+    cut_clearance_px: float = Field(40.0, ge=0, description="cut points keep this far from ends, crossings, part edges")
+    weights: str | None = Field(None, description="weights file; None = shipped")
+
+
+class GapConfig(BlockConfig):
+    """Gap detection in point clouds: the thesis' six stages."""
+
+    enabled: bool = Field(True, description="run the gap block")
+    roi: list[float] | None = Field(None, description="passthrough [x0, x1, y0, y1, z0, z1] (m); None = automatic")
+    auto_roi: bool = Field(True, description="find the device footprint automatically when roi is None")
+    voxel_size_m: float | None = Field(None, gt=0, description="voxel downsampling before the pipeline; None = off")
+    sor_k: int = Field(150, ge=1, description="statistical outlier removal: neighbours (thesis 150)")
+    sor_alpha: float = Field(1.0, ge=0, description="SOR: drop points beyond mean + alpha * std")
+    depth_axis: Literal["x", "y", "z"] = Field("z", description="axis along which depth is measured")
+    threshold: Literal["otsu", "minimum", "li", "yen"] | float = Field(
+        "otsu", description="surface/gap depth threshold: method or a fixed value (m)")
+    clustering: Literal["dbscan", "hdbscan", "kmeans"] = Field("dbscan", description="clustering of gap points")
+    dbscan_eps_m: float = Field(0.006, gt=0, description="DBSCAN eps (m; thesis 6 mm)")
+    dbscan_min_samples: int = Field(10, ge=1, description="DBSCAN core-point neighbours")
+    hdbscan_min_cluster_size: int = Field(15, ge=2, description="HDBSCAN minimum cluster size (thesis 15)")
+    kmeans_k: int = Field(4, ge=1, description="k-means clusters")
+    volume_method: Literal["auto", "hull", "integrated"] = Field(
+        "auto", description="hull = thesis correction; integrated = depth below the surface over the opening")
+    min_volume_cm3: float = Field(0.1, ge=0, description="volume filter lower bound (thesis 0.1)")
+    max_volume_cm3: float = Field(50.0, gt=0, description="volume filter upper bound (thesis 50)")
+    match_distance_m: float = Field(0.025, gt=0, description="evaluation: centre distance for a match (thesis 25 mm)")
+
+
+class StereoConfig(BlockConfig):
+    """Semi-global block matching (OpenCV StereoSGBM) for a rectified pair."""
+
+    min_disparity: int = Field(0, description="smallest disparity (px)")
+    num_disparities: int = Field(128, gt=0, multiple_of=16, description="disparity range (px, multiple of 16)")
+    block_size: int = Field(5, ge=1, description="matched block size (odd)")
+    uniqueness_ratio: int = Field(10, ge=0, description="margin in % by which the best cost must win")
+    speckle_window_size: int = Field(100, ge=0, description="speckle filter window (0 = off)")
+    speckle_range: int = Field(32, ge=0, description="speckle filter disparity range")
+    disp12_max_diff: int = Field(1, description="left-right consistency check (px; -1 = off)")
+    mode: Literal["sgbm", "hh", "sgbm_3way", "hh4"] = Field("sgbm_3way", description="OpenCV SGBM mode")
+
+
+class CalibrationConfig(BlockConfig):
+    """Chessboard calibration and the rig's table angles."""
+
+    board: tuple[int, int] = Field((9, 6), description="inner corners (columns, rows)")
+    square_m: float = Field(0.025, gt=0, description="chessboard square size (m)")
+    subpix_window: int = Field(11, ge=3, description="cornerSubPix window half-size (px)")
+    fix_aspect_ratio: bool = Field(False, description="keep fx = fy")
+    zero_tangent: bool = Field(False, description="fix p1 = p2 = 0")
+    mono_table_angle_deg: float = Field(0.0, description="table angle of the monocular view")
+    stereo_table_angle_deg: float = Field(45.0, description="table angle of the stereo view (thesis 45)")
+
+
+class BookkeepingConfig(BlockConfig):
+    """Comparison of each report with the previous one."""
+
+    enabled: bool = Field(True, description="keep book of changes")
+    move_margin_m: float = Field(0.005, ge=0, description="a part moved if its centre shifted more (m)")
+    move_margin_px: float = Field(15.0, ge=0, description="the same in pixels when no world frame is known")
+    match_iou: float = Field(0.3, ge=0, le=1, description="minimum mask IoU to match a part between looks")
+    timer_s: float = Field(30.0, ge=0, description="an unchanged scene for this long after an action = action failed")
+
+
+class RelationsConfig(BlockConfig):
+    """Geometric rules of the predicates."""
+
+    enabled: bool = Field(True, description="derive predicates and affordances")
+    next_to_px: float = Field(20.0, ge=0, description="next_to: masks closer than this (px)")
+    fastens_margin_px: float = Field(5.0, ge=0, description="screw_fastens: screw centre within a part grown by this (px)")
+    contains_ratio: float = Field(0.9, ge=0, le=1, description="contains: share of b's mask inside a")
+    gap_between_px: float = Field(15.0, ge=0, description="gap_between: part within this of the gap outline (px)")
+
+
+class LcdConfig(BlockConfig):
+    """LCD TV frame removal: scan edges, geometry checks and the milling path."""
+
+    smoothing_window: int = Field(5, ge=1, description="median filter window over the range readings (samples)")
+    edge_min_step_mm: float = Field(3.0, gt=0, description="smallest distance step counted as an edge (mm)")
+    max_edges: int = Field(4, ge=1, description="only the first edges count (thesis: 4)")
+    safety_margin_mm: float = Field(5.0, ge=0, description="path keeps this far inside the frame edge (mm)")
+    tool_radius_mm: float = Field(3.0, ge=0, description="milling tool radius (mm)")
+    cut_depth_extra_mm: float = Field(1.0, ge=0, description="cut this much deeper than the frame (mm)")
+    min_width_mm: float = Field(300.0, gt=0, description="smallest TV width accepted (mm)")
+    max_width_mm: float = Field(1500.0, gt=0, description="largest TV width accepted (mm)")
+    min_height_mm: float = Field(200.0, gt=0, description="smallest TV height accepted (mm)")
+    max_height_mm: float = Field(1000.0, gt=0, description="largest TV height accepted (mm)")
+    max_frame_width_mm: float = Field(60.0, gt=0, description="largest plausible frame (bezel) width (mm)")
+    frame_width_tolerance_mm: float = Field(8.0, ge=0, description="left/right or top/bottom frames may differ by this")
+    feed_mm_min: float = Field(600.0, gt=0, description="milling feed rate (mm/min)")
+    safe_z_mm: float = Field(20.0, description="travel height above the TV (mm)")
+
+
+class EstimatorConfig(BlockConfig):
+    """Configuration of the whole state estimator (one section per block)."""
+
+    screws: ScrewConfig = Field(default_factory=ScrewConfig)
+    components: ComponentConfig = Field(default_factory=ComponentConfig)
+    wires: WireConfig = Field(default_factory=WireConfig)
+    gaps: GapConfig = Field(default_factory=GapConfig)
+    stereo: StereoConfig = Field(default_factory=StereoConfig)
+    calibration: CalibrationConfig = Field(default_factory=CalibrationConfig)
+    relations: RelationsConfig = Field(default_factory=RelationsConfig)
+    bookkeeping: BookkeepingConfig = Field(default_factory=BookkeepingConfig)
+    lcd: LcdConfig = Field(default_factory=LcdConfig)
+    concurrent: bool = Field(True, description="run independent blocks concurrently")
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> EstimatorConfig:
+    """Defaults, then the YAML file at ``path`` (if any), then ``key=value`` overrides."""
+    if path is None:
+        cfg = EstimatorConfig()
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise InputError("config file not found", path=p)
+        try:
+            data = yaml.safe_load(p.read_text(encoding="utf-8"))
+        except (yaml.YAMLError, UnicodeDecodeError) as exc:
+            raise InputError(f"not valid YAML ({str(exc).splitlines()[0]})", path=p) from exc
+        try:
+            cfg = EstimatorConfig.from_dict(data or {}, where=str(p))
+        except ConfigError:
+            raise
+    return cfg.with_overrides(overrides) if overrides else cfg
