@@ -28,10 +28,10 @@ def pytest_collection_modifyitems(config, items):
 @pytest.fixture(autouse=True)
 def _restore_rng_state():
     """Each test leaves numpy's and Python's global RNG state as it found it."""
-    np_state = np.random.get_state()
+    np_state = np.random.get_state()  # noqa: NPY002 - restoring the legacy global state
     py_state = random.getstate()
     yield
-    np.random.set_state(np_state)
+    np.random.set_state(np_state)  # noqa: NPY002
     random.setstate(py_state)
 
 

@@ -53,6 +53,7 @@ class Kind:
         cols: for ``array``, the number of columns (0 = 1-D).
         dtype: numpy dtype of ``array`` values.
         description: one line for the JSON Schema.
+
     """
 
     name: str
@@ -147,7 +148,7 @@ class Kind:
                 return value
         except InputError:
             raise
-        except (TypeError, ValueError, KeyError) as exc:
+        except (TypeError, ValueError, KeyError, OverflowError) as exc:
             raise InputError(
                 f"{where}: expected {self.describe()}, found {type(value).__name__} "
                 f"{_short(value)}"

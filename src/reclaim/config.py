@@ -234,7 +234,7 @@ class RelationsConfig(BlockConfig):
 
     enabled: bool = Field(True, description="derive predicates and affordances")
     next_to_px: float = Field(20.0, ge=0, description="next_to: masks closer than this (px)")
-    fastens_margin_px: float = Field(5.0, ge=0, description="screw_fastens: screw centre within a part grown by this (px)")
+    fastens_margin_px: float = Field(5.0, ge=0, description="screw_fastens: screw centre inside the part grown by this (px)")
     contains_ratio: float = Field(0.9, ge=0, le=1, description="contains: share of b's mask inside a")
     gap_between_px: float = Field(15.0, ge=0, description="gap_between: part within this of the gap outline (px)")
 

@@ -30,6 +30,7 @@ class InputError(ReclaimError, ValueError):
     Args:
         message: what was expected and what was found.
         path: the file concerned, if any; it is put in front of the message.
+
     """
 
     def __init__(self, message: str, *, path: str | PathLike[str] | None = None) -> None:
@@ -72,6 +73,7 @@ def require(module: str, extra: str):
 
     Returns:
         The imported module.
+
     """
     import importlib
 

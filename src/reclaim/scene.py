@@ -158,7 +158,14 @@ class Entity:
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, where: str | None = None):
         """Build from :meth:`to_dict` output; raises :class:`InputError` on malformed data."""
-        return cls(**decode_fields(cls, data, where or cls.kind))
+        where = where or cls.kind
+        kwargs = decode_fields(cls, data, where)
+        try:
+            return cls(**kwargs)
+        except InputError as exc:
+            raise InputError(f"{where}: {exc}") from exc
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise InputError(f"{where}: {exc}") from exc
 
     @classmethod
     def json_schema(cls) -> dict[str, Any]:
@@ -454,6 +461,7 @@ class Camera:
         K: (3, 3) camera matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]].
         dist: distortion (k1, k2, p1, p2, k3) in OpenCV order (5 values; fewer are zero-padded).
         width, height: image size in pixels.
+
     """
 
     name: str = "camera"
@@ -624,6 +632,7 @@ class Observation:
         source: where it came from (file paths), for the report.
         meta: facts the readers found (format, organised cloud shape ``(height, width)`` as
             ``"organized_shape"``, number of NaN/inf points dropped as ``"n_invalid"``, ...).
+
     """
 
     rgb: np.ndarray | None = None
@@ -706,6 +715,7 @@ class Scene:
         image_size: (H, W) of the image the pixel geometry refers to, or None.
         frame: frame of the 3-D geometry of gaps (``"stereo"``, ``"world"``, ...).
         metadata: frame-level facts (camera id, device family, seed, ...).
+
     """
 
     components: Entities[Component] = field(default_factory=Entities)

@@ -1,0 +1,38 @@
+"""File formats: every reader returns the scene model's types.
+
+    images       read_image, read_depth, write_image            PNG, JPEG, TIFF (8/16-bit)
+    clouds       read_cloud, write_ply, write_pcd, depth_to_cloud PLY, PCD (ascii/binary/LZF), NPY
+    calibration  read_calibration, write_opencv_yaml, write_camera_info  OpenCV YAML, ROS camera_info
+    annotations  read_coco, write_coco, read_via, write_via      COCO instances, VIA 2.x
+
+Names are loaded lazily, so ``import reclaim.io`` costs nothing until a reader is used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_WHERE = {
+    "read_image": "images", "read_depth": "images", "write_image": "images", "describe_image": "images",
+    "read_cloud": "clouds", "write_ply": "clouds", "write_pcd": "clouds", "write_cloud": "clouds",
+    "depth_to_cloud": "clouds", "describe_cloud": "clouds",
+    "read_calibration": "calibration", "write_opencv_yaml": "calibration",
+    "write_camera_info": "calibration", "describe_calibration": "calibration",
+    "read_coco": "annotations", "write_coco": "annotations", "read_via": "annotations",
+    "write_via": "annotations", "describe_annotations": "annotations",
+    "atomic_write": "_atomic", "atomic_path": "_atomic",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    mod = _WHERE.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'reclaim.io' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+
+
+def __dir__() -> list[str]:
+    return __all__
