@@ -226,7 +226,8 @@ class BookkeepingConfig(BlockConfig):
     move_margin_m: float = Field(0.005, ge=0, description="a part moved if its centre shifted more (m)")
     move_margin_px: float = Field(15.0, ge=0, description="the same in pixels when no world frame is known")
     match_iou: float = Field(0.3, ge=0, le=1, description="minimum mask IoU to match a part between looks")
-    timer_s: float = Field(30.0, ge=0, description="an unchanged scene for this long after an action = action failed")
+    window_s: float = Field(300.0, ge=0, description="compare with the previous look if taken within this (s); else new primary frame")
+    max_match_px: float = Field(80.0, ge=0, description="entities further apart than this are never the same one (px)")
 
 
 class RelationsConfig(BlockConfig):

@@ -1,0 +1,136 @@
+import cv2
+import numpy as np
+import pytest
+
+from reclaim.config import RelationsConfig
+from reclaim.relations import PredicateContext, derive, predicate_set
+from reclaim.scene import Component, Gap, Scene, Screw, Wire
+
+
+def drive_scene(seed: int, h: int = 600, w: int = 800):
+    """A drive-like layout with known relations: a bay holding a platter and a magnet, screws
+    on the bay, a wire from the magnet to a connector, a gap between magnet and bay wall."""
+    rng = np.random.default_rng(seed)
+    ox, oy = rng.integers(20, 60, size=2)
+    bay_full = np.zeros((h, w), np.uint8)
+    cv2.rectangle(bay_full, (int(ox), int(oy)), (int(ox) + 600, int(oy) + 450), 1, -1)
+    platter = np.zeros((h, w), np.uint8)
+    pc = (int(ox) + 220 + int(rng.integers(-10, 10)), int(oy) + 220)
+    cv2.circle(platter, pc, 160, 1, -1)
+    magnet = np.zeros((h, w), np.uint8)
+    mx = int(ox) + 440
+    cv2.rectangle(magnet, (mx, int(oy) + 40), (mx + 110, int(oy) + 180), 1, -1)
+    conn = np.zeros((h, w), np.uint8)
+    cv2.rectangle(conn, (int(ox) + 470, int(oy) + 330), (int(ox) + 540, int(oy) + 390), 1, -1)
+    lid_mask = np.zeros((h, w), bool)
+    bay = bay_full.astype(bool) & ~platter.astype(bool) & ~magnet.astype(bool) & ~conn.astype(bool)
+    comps = [Component.from_mask(bay, id="bay_0", label="bay", height_m=0.0),
+             Component.from_mask(platter.astype(bool), id="platter_0", label="platter", height_m=0.004),
+             Component.from_mask(magnet.astype(bool), id="magnet_0", label="magnet", height_m=0.012),
+             Component.from_mask(conn.astype(bool), id="fpc_0", label="fpc", height_m=0.006)]
+    del lid_mask
+    corners = [(ox + 20, oy + 20), (ox + 580, oy + 20), (ox + 20, oy + 430), (ox + 580, oy + 430)]
+    screws = [Screw(id=f"screw_{i}", score=0.95, center_xy=c, radius_px=9, head_type="T8") for i, c in enumerate(corners)]
+    screws.append(Screw(id="screw_m", score=0.9, center_xy=(mx + 55, int(oy) + 110), radius_px=8, head_type="T6"))
+    t = np.linspace(0, 1, 30)[:, None]
+    a, b = np.array([mx + 30, oy + 170.0]), np.array([ox + 500, oy + 345.0])
+    wire_pts = a + (b - a) * t
+    wire = Wire(id="wire_0", polylines=[wire_pts], width_px=4, endpoints_xy=wire_pts[[0, -1]], length_px=200)
+    gap_outline = np.array([[mx - 14, oy + 60], [mx - 2, oy + 60], [mx - 2, oy + 160], [mx - 14, oy + 160]], float)
+    gap = Gap(id="gap_0")
+    scene = Scene(components=comps, screws=screws, wires=[wire], gaps=[gap], image_size=(h, w))
+    truth = {
+        ("screw_fastens", "screw_0", "bay_0"), ("screw_fastens", "screw_1", "bay_0"),
+        ("screw_fastens", "screw_2", "bay_0"), ("screw_fastens", "screw_3", "bay_0"),
+        ("screw_fastens", "screw_m", "magnet_0"),
+        ("contains", "bay_0", "platter_0"), ("contains", "bay_0", "magnet_0"), ("contains", "bay_0", "fpc_0"),
+        ("wire_connects", "wire_0", "magnet_0", "fpc_0"),
+        ("gap_between", "gap_0", "bay_0", "magnet_0"),
+    }
+    return scene, truth, {"gap_0": gap_outline}
+
+
+@pytest.mark.parametrize("seed", [101, 202, 303])
+def test_predicates_match_the_layout(seed):
+    scene, truth, outlines = drive_scene(seed)
+    out = derive(scene, context=PredicateContext(gap_outlines_px=outlines))
+    got = predicate_set(out.predicates, ("screw_fastens", "contains", "wire_connects", "gap_between"))
+    gb = {p for p in got if p[0] == "gap_between"}
+    # gap_between is unordered in its two parts
+    got = {p for p in got if p[0] != "gap_between"} | {("gap_between", "gap_0", *sorted(p[2:])) for p in gb}
+    want = {p for p in truth if p[0] != "gap_between"} | {("gap_between", "gap_0", "bay_0", "magnet_0")}
+    assert got == want
+
+
+def test_next_to_above_occludes_and_blocked_by():
+    scene, _, _ = drive_scene(5)
+    preds = predicate_set(derive(scene).predicates)
+    assert ("next_to", "platter_0", "magnet_0") not in preds  # 60 px apart
+    assert ("above", "magnet_0", "bay_0") in preds
+    assert ("blocked_by", "magnet_0", "screw_m") in preds
+    assert ("blocked_by", "bay_0", "screw_0") in preds
+    # a part lying over another: move the magnet so it overlaps the platter's outline
+    comps = list(scene.components)
+    plat = comps[1].mask.copy()
+    mag = np.zeros_like(plat)
+    ys, xs = np.nonzero(plat)
+    cx, cy = int(xs.mean()), int(ys.mean())
+    mag[cy - 30:cy + 30, cx + 120:cx + 220] = True
+    plat &= ~mag
+    comps[1] = Component.from_mask(plat, id="platter_0", label="platter", height_m=0.004)
+    comps[2] = Component.from_mask(mag, id="magnet_0", label="magnet", height_m=0.012)
+    comps[0] = Component.from_mask(comps[0].mask & ~mag, id="bay_0", label="bay", height_m=0.0)
+    preds = predicate_set(derive(scene.replace(components=comps, screws=[], wires=[], gaps=[])).predicates)
+    assert ("occludes", "magnet_0", "platter_0") in preds
+    assert ("blocked_by", "platter_0", "magnet_0") in preds
+    assert ("next_to", "magnet_0", "platter_0") in preds and ("next_to", "platter_0", "magnet_0") in preds
+
+
+def test_heights_from_depth_map():
+    scene, _, _ = drive_scene(9)
+    comps = [c.replace(height_m=None) for c in scene.components]
+    depth = np.full(scene.image_size, 0.35, np.float32)
+    depth[comps[2].mask] = 0.338  # the magnet is 12 mm closer to the camera
+    ctx = PredicateContext(depth=depth)
+    preds = predicate_set(derive(scene.replace(components=comps), context=ctx).predicates)
+    assert ("above", "magnet_0", "bay_0") in preds
+    assert not any(p[0] == "above" and p[1] == "bay_0" for p in preds)
+
+
+def test_thresholds_come_from_config():
+    scene, _, _ = drive_scene(1)
+    near = predicate_set(derive(scene, config=RelationsConfig(next_to_px=80)).predicates)
+    far = predicate_set(derive(scene, config=RelationsConfig(next_to_px=1)).predicates)
+    assert ("next_to", "platter_0", "magnet_0") in near
+    assert ("next_to", "platter_0", "magnet_0") not in far
+
+
+def test_affordances():
+    scene, _, outlines = drive_scene(4)
+    scene = scene.replace(gaps=[Gap(id="gap_0", lever_at=(0.1, 0.2, 0.0), lever_direction=(0, 0, -1), lever_width_m=0.01)],
+                          wires=[scene.wires[0].replace(cut_points_xy=[[500.0, 300.0]])])
+    out = derive(scene, context=PredicateContext(gap_outlines_px=outlines))
+    names = [(a.name, a.target) for a in out.affordances]
+    assert ("unscrew", "screw_0") in names and ("cut", "wire_0") in names and ("lever", "gap_0") in names
+    unscrew = [a for a in out.affordances if a.name == "unscrew" and a.target == "screw_m"][0]
+    assert unscrew.params["bit"] == "torx_t6"
+    grasp_targets = {a.target for a in out.affordances if a.name == "grasp"}
+    assert "magnet_0" not in grasp_targets  # a screw fastens it
+    assert "platter_0" in grasp_targets
+    g = [a for a in out.affordances if a.name == "grasp" and a.target == "platter_0"][0]
+    assert g.params["width_px"] == pytest.approx(321, abs=4)  # the platter's diameter
+
+
+def test_empty_scene():
+    assert derive(Scene()).predicates == []
+
+
+def test_full_resolution_masks_are_scaled():
+    scene, truth, outlines = drive_scene(7)
+    big = []
+    for c in scene.components:
+        m = cv2.resize(c.mask.astype(np.uint8), (3200, 2400), interpolation=cv2.INTER_NEAREST).astype(bool)
+        big.append(Component.from_mask(m, id=c.id, label=c.label, height_m=c.height_m))
+    screws = [s.replace(center_xy=s.center_xy * 4, radius_px=s.radius_px * 4) for s in scene.screws]
+    got = predicate_set(derive(Scene(components=big, screws=screws, image_size=(2400, 3200))).predicates, ("screw_fastens", "contains"))
+    assert got == {p for p in truth if p[0] in ("screw_fastens", "contains")}

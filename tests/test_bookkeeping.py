@@ -1,0 +1,104 @@
+import numpy as np
+import pytest
+
+from reclaim.bookkeeping import Bookkeeper, compare_scenes
+from reclaim.config import BookkeepingConfig
+from reclaim.errors import InputError
+from reclaim.scene import Affordance, Component, Predicate, SceneReport
+from tests.relations.test_predicates import drive_scene
+
+
+def kinds(scene):
+    return sorted((c.change, c.entity or "") for c in scene.changes)
+
+
+def shuffled_ids(scene, rng):
+    """What a detector returns: same entities, its own ids and order, small jitter."""
+    comps = [c.replace(id=f"x{k}") for k, c in enumerate(scene.components)]
+    screws = [s.replace(id=f"s{k}", center_xy=s.center_xy + rng.normal(0, 1.0, 2)) for k, s in enumerate(scene.screws)]
+    order = rng.permutation(len(screws))
+    return scene.replace(components=[comps[i] for i in rng.permutation(len(comps))],
+                         screws=[screws[i] for i in order], wires=[], gaps=[], predicates=[])
+
+
+def test_disassembly_sequence(tmp_path):
+    rng = np.random.default_rng(77)
+    base, _, _ = drive_scene(77)
+    base = base.replace(wires=[], gaps=[])
+    book = Bookkeeper(path=tmp_path / "session.json")
+    r0 = book.register(SceneReport(scene=base), timestamp=0.0)
+    assert r0.scene.metadata["primary_frame"] and not r0.scene.changes
+    ids0 = {s.id for s in r0.scene.screws}
+    screw_pos = {s.id: s.center_xy for s in r0.scene.screws}
+
+    # 1. screw_0 unscrewed
+    s1 = shuffled_ids(base.replace(screws=[s for s in base.screws if s.id != "screw_0"]), rng)
+    r1 = book.register(SceneReport(scene=s1), timestamp=20.0,
+                       action=Affordance(name="unscrew", target="screw_0"))
+    assert kinds(r1.scene) == [("removed", "screw_0")]
+    assert {s.id for s in r1.scene.screws} == ids0 - {"screw_0"}  # stable ids, not the detector's
+    for s in r1.scene.screws:
+        assert np.linalg.norm(s.center_xy - screw_pos[s.id]) < 5
+
+    # 2. magnet moved by 40 px
+    comps = []
+    for c in s1.components:
+        if c.label == "magnet":
+            c = Component.from_mask(np.roll(c.mask, 40, axis=1), id=c.id, label="magnet")
+        comps.append(c)
+    s2 = shuffled_ids(s1.replace(components=comps), rng)
+    r2 = book.register(SceneReport(scene=s2), timestamp=40.0)
+    assert kinds(r2.scene) == [("moved", "magnet_0")]
+    assert r2.scene.changes[0].details["distance_px"] == pytest.approx(40, abs=1)
+
+    # 3. platter removed
+    s3 = shuffled_ids(s2.replace(components=[c for c in s2.components if c.label != "platter"]), rng)
+    r3 = book.register(SceneReport(scene=s3), timestamp=60.0, action=Affordance(name="grasp", target="platter_0"))
+    assert kinds(r3.scene) == [("removed", "platter_0")]
+
+    # 4. a failed action: unscrew screw_1, nothing changes
+    s4 = shuffled_ids(s3, rng)
+    r4 = book.register(SceneReport(scene=s4), timestamp=80.0, action=Affordance(name="unscrew", target="screw_1"))
+    assert kinds(r4.scene) == [("action_failed", "screw_1"), ("unchanged", "")]
+
+    # 5. a restart loses nothing
+    again = Bookkeeper(path=tmp_path / "session.json")
+    assert len(again.frames) == 5 and again.last == book.last
+    s5 = shuffled_ids(s4.replace(screws=[s for s in s4.screws][1:]), rng)
+    r5 = again.register(SceneReport(scene=s5), timestamp=100.0)
+    assert [c.change for c in r5.scene.changes] == ["removed"]
+
+    # 6. a look after the time window starts a new primary frame
+    r6 = again.register(SceneReport(scene=s5), timestamp=100.0 + 301)
+    assert r6.scene.metadata["primary_frame"] and not r6.scene.changes
+
+
+def test_added_and_world_margin():
+    base, _, _ = drive_scene(3)
+    base = base.replace(wires=[], gaps=[])
+    prev = base.replace(screws=[s.replace(world_xyz=(0.01 * i, 0, 0)) for i, s in enumerate(base.screws)])
+    cur = prev.replace(screws=[*(s.replace(id=f"d{i}", world_xyz=s.world_xyz + [0, 0.003, 0]) for i, s in enumerate(prev.screws)),
+                               prev.screws[0].replace(id="new", center_xy=(5, 5), world_xyz=(0.5, 0.5, 0))])
+    out = compare_scenes(prev, cur, config=BookkeepingConfig(move_margin_m=0.005))
+    assert kinds(out) == [("added", "screw_4")]
+    out = compare_scenes(prev, cur, config=BookkeepingConfig(move_margin_m=0.002))
+    assert sorted(c.change for c in out.changes).count("moved") == len(prev.screws)
+
+
+def test_predicates_follow_the_stable_ids():
+    base, _, _ = drive_scene(8)
+    prev = base.replace(wires=[], gaps=[])
+    cur = prev.replace(screws=[s.replace(id=f"det_{i}") for i, s in enumerate(prev.screws)],
+                       predicates=[Predicate(name="screw_fastens", args=("det_0", "bay_0"))])
+    out = compare_scenes(prev, cur)
+    assert out.predicates[0].args == ("screw_0", "bay_0")
+
+
+def test_bad_history_file(tmp_path):
+    p = tmp_path / "s.json"
+    p.write_text("{broken")
+    with pytest.raises(InputError, match="s.json: session history is not readable"):
+        Bookkeeper(path=p)
+    p.write_text('{"schema": "other"}')
+    with pytest.raises(InputError, match="reclaim.session/1"):
+        Bookkeeper(path=p)
