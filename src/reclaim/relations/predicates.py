@@ -2,7 +2,7 @@
 
 Each rule is written in its docstring and in docs/relations.md. Masks are the *visible* instance
 masks (a part covered by another has a hole there), so rules that need the part's full outline
-use the mask with its holes filled. All tests run on a working copy of the masks scaled so the
+use the mask with its holes filled. All rules run on a working copy of the masks scaled so the
 longest image side is ``work_px`` pixels; thresholds in pixels refer to the full image and are
 scaled with it.
 
@@ -13,7 +13,7 @@ Vocabulary (arguments are entity ids):
     of several parts, the one covering most of the ring.
 ``wire_on(wire, part)``
     at least 30 % of the wire's skeleton points lie on ``part`` (its filled outline grown by the
-    wire width), and the wire is above it (no depth, or depth says so).
+    wire width).
 ``wire_connects(wire, part_a, part_b)``
     the wire's two end points lie on two different parts (grown by ``next_to_px``).
 ``gap_between(gap, part_a, part_b)``
