@@ -1,0 +1,253 @@
+"""StateEstimator: the whole flow (the thesis' Algorithm 1), and the only place that knows its order.
+
+1. gaps on the point cloud (the stereo view, table tilted to the stereo angle);
+2. components, screws and wires on the image (the monocular view, table flat);
+3. everything into the world frame through the rig;
+4. predicates and affordances;
+5. bookkeeping against the previous look.
+
+Blocks are built once from :class:`~reclaim.config.EstimatorConfig` (models loaded once). A
+block switched off in the config is skipped; a block this install does not have yet is skipped
+with a warning in the report. Blocks that do not depend on each other (the cloud block and the
+image blocks) run concurrently when ``config.concurrent`` is set.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from . import __version__
+from .bookkeeping import Bookkeeper
+from .config import EstimatorConfig
+from .errors import InputError
+from .scene import Affordance, Entities, Observation, Scene, SceneReport
+
+__all__ = ["StateEstimator", "Table", "RecordedTable", "analyze"]
+
+
+class Table(Protocol):
+    """A tilting table with its sensors (a real one, or a recorded pair of looks)."""
+
+    def tilt(self, angle_deg: float) -> None: ...
+
+    def capture(self) -> Observation: ...
+
+
+@dataclass
+class RecordedTable:
+    """A :class:`Table` that plays back recorded observations by table angle."""
+
+    looks: dict[float, Observation]
+    angle: float = 0.0
+    log: list[float] = field(default_factory=list)
+
+    def tilt(self, angle_deg: float) -> None:
+        if angle_deg not in self.looks:
+            raise InputError(f"no recorded look at table angle {angle_deg} deg (have {sorted(self.looks)})")
+        self.angle = angle_deg
+        self.log.append(angle_deg)
+
+    def capture(self) -> Observation:
+        return self.looks[self.angle]
+
+
+@dataclass
+class _Block:
+    name: str
+    run: Callable[[Observation], Any]
+    version: str = ""
+
+
+class StateEstimator:
+    """Built once from a config; :meth:`analyze` turns observations into a :class:`SceneReport`.
+
+    Args:
+        config: the estimator's configuration (defaults if None).
+        session_path: JSON file of the bookkeeping session (None: kept in memory only).
+        session: name of the session.
+    """
+
+    def __init__(self, config: EstimatorConfig | None = None, *, session_path: str | Path | None = None,
+                 session: str = "default") -> None:
+        self.config = config or EstimatorConfig()
+        self.warnings: list[str] = []
+        self.cloud_blocks: list[_Block] = []
+        self.image_blocks: list[_Block] = []
+        self._build()
+        self.book = Bookkeeper(self.config.bookkeeping, path=session_path, session=session)
+
+    # -- construction -----------------------------------------------------------------------
+    def _build(self) -> None:
+        cfg = self.config
+        if cfg.gaps.enabled:
+            try:
+                from .gaps import GapDetector
+            except ImportError as exc:
+                self.warnings.append(f"gaps: block not available in this install ({exc})")
+            else:
+                det = GapDetector(cfg.gaps)
+                self.cloud_blocks.append(_Block("gaps", lambda obs, det=det: det.detect(obs)))
+        for name, enabled in (("components", cfg.components.enabled), ("screws", cfg.screws.enabled),
+                              ("wires", cfg.wires.enabled)):
+            if not enabled:
+                continue
+            factory = _IMAGE_BLOCKS.get(name)
+            block = None
+            if factory is not None:
+                try:
+                    block = factory(cfg)
+                except ImportError as exc:
+                    self.warnings.append(f"{name}: block not available in this install ({exc})")
+                    continue
+            if block is None:
+                self.warnings.append(f"{name}: block not available in this install")
+                continue
+            self.image_blocks.append(block)
+
+    # -- analysis -----------------------------------------------------------------------------
+    def analyze(self, observations: Observation | Sequence[Observation], *, action: Affordance | None = None,
+                timestamp: float | None = None) -> SceneReport:
+        """Analyse one look (an RGB-D observation, or an image look plus a cloud look).
+
+        Args:
+            observations: one Observation with rgb and/or cloud/depth, or several (the image is
+                taken from the first that has one, the cloud likewise).
+            action: the action executed since the previous look (for the bookkeeping).
+            timestamp: time of the look (default: the observation's).
+        """
+        obs_list = [observations] if isinstance(observations, Observation) else list(observations)
+        if not obs_list:
+            raise InputError("analyze: expected at least one observation, found none")
+        img_obs = next((o for o in obs_list if o.rgb is not None), None)
+        cloud_obs = next((o for o in obs_list if o.cloud is not None), None)
+        if cloud_obs is None and img_obs is not None and img_obs.depth is not None:
+            cloud_obs = _cloud_from_depth(img_obs)
+        if img_obs is None and cloud_obs is None:
+            raise InputError("analyze: the observations hold neither an image nor a point cloud")
+        timings: dict[str, float] = {}
+        warnings = list(self.warnings)
+        results: dict[str, Any] = {}
+        t_all = time.perf_counter()
+
+        def run(block: _Block, obs: Observation) -> tuple[str, Any, float]:
+            t0 = time.perf_counter()
+            out = block.run(obs)
+            return block.name, out, time.perf_counter() - t0
+
+        jobs = [(b, cloud_obs) for b in self.cloud_blocks if cloud_obs is not None]
+        jobs += [(b, img_obs) for b in self.image_blocks if img_obs is not None]
+        if self.config.concurrent and len(jobs) > 1:
+            with ThreadPoolExecutor(max_workers=min(4, len(jobs))) as pool:
+                done = list(pool.map(lambda j: run(*j), jobs))
+        else:
+            done = [run(*j) for j in jobs]
+        for name, out, dt in done:
+            results[name] = out
+            timings[name] = dt
+        if cloud_obs is None and self.cloud_blocks:
+            warnings.append("gaps: no point cloud or depth map given; gap detection skipped")
+
+        gaps = Entities()
+        if "gaps" in results:
+            res = results["gaps"]
+            gaps = res.gaps
+            warnings.extend(f"gaps: {w}" for w in getattr(res, "warnings", []))
+        scene = Scene(
+            components=results.get("components", Entities()),
+            screws=results.get("screws", Entities()),
+            wires=results.get("wires", Entities()),
+            gaps=gaps,
+            image_size=img_obs.image_size if img_obs is not None else None,
+            frame=(cloud_obs.rig.cloud_frame if cloud_obs is not None and cloud_obs.rig is not None else "camera"),
+        ).with_ids()
+
+        t0 = time.perf_counter()
+        scene, gap_outlines = _to_world(scene, img_obs, cloud_obs, warnings)
+        timings["world"] = time.perf_counter() - t0
+
+        if self.config.relations.enabled:
+            from .relations import PredicateContext, derive
+
+            t0 = time.perf_counter()
+            depth = img_obs.depth if img_obs is not None else None
+            scene = derive(scene, config=self.config.relations,
+                           context=PredicateContext(gap_outlines_px=gap_outlines, depth=depth))
+            timings["relations"] = time.perf_counter() - t0
+        report = SceneReport(
+            scene=scene, config=self.config.to_dict(), timings=timings, models=self.model_versions(),
+            observation=(img_obs or cloud_obs).summary(), warnings=tuple(warnings), version=__version__,
+            created=time.time(),
+        )
+        if self.config.bookkeeping.enabled:
+            t0 = time.perf_counter()
+            ts = timestamp if timestamp is not None else ((img_obs or cloud_obs).timestamp or time.time())
+            report = self.book.register(report, timestamp=ts, action=action)
+            timings = dict(report.timings)
+            timings["bookkeeping"] = time.perf_counter() - t0
+        timings["total"] = time.perf_counter() - t_all
+        return SceneReport(scene=report.scene, config=report.config, timings=timings, models=report.models,
+                           observation=report.observation, warnings=report.warnings, version=report.version,
+                           created=report.created)
+
+    def analyze_table(self, table: Table, *, action: Affordance | None = None) -> SceneReport:
+        """The thesis' two-view sequence: tilt to the stereo angle, take the cloud; tilt to the
+        monocular angle, take the image; then analyse both."""
+        cal = self.config.calibration
+        table.tilt(cal.stereo_table_angle_deg)
+        cloud_look = table.capture()
+        table.tilt(cal.mono_table_angle_deg)
+        image_look = table.capture()
+        return self.analyze([image_look, cloud_look], action=action)
+
+    def model_versions(self) -> dict[str, str]:
+        return {b.name: b.version for b in self.image_blocks + self.cloud_blocks if b.version}
+
+
+#: image blocks by name: factory(config) -> _Block, filled in as the blocks land
+_IMAGE_BLOCKS: dict[str, Callable[[EstimatorConfig], _Block | None]] = {}
+
+
+def _cloud_from_depth(obs: Observation) -> Observation | None:
+    """An RGB-D look: its depth map turned into a cloud through the RGB camera."""
+    if obs.rig is None or obs.rig.rgb_camera not in obs.rig.cameras:
+        return None
+    from .io.clouds import depth_to_cloud
+
+    cam = obs.rig.cameras[obs.rig.rgb_camera]
+    cloud = depth_to_cloud(obs.depth, cam)
+    return Observation(cloud=cloud.cloud, cloud_fields=cloud.cloud_fields, rig=obs.rig, timestamp=obs.timestamp,
+                       table_angle_deg=obs.table_angle_deg, source=obs.source, meta=cloud.meta)
+
+
+def _to_world(scene: Scene, img_obs: Observation | None, cloud_obs: Observation | None,
+              warnings: list[str]) -> tuple[Scene, dict[str, np.ndarray]]:
+    """World coordinates for every entity, and the gap openings projected into the image."""
+    rig = (img_obs.rig if img_obs is not None else None) or (cloud_obs.rig if cloud_obs is not None else None)
+    if rig is None:
+        if len(scene.gaps) or len(scene.screws) or len(scene.components):
+            warnings.append("world: no rig (calibration) given; entities stay in their sensor frames")
+        return scene, {}
+    try:
+        from .geometry import project_scene
+    except ImportError:
+        warnings.append("world: geometry block not available in this install")
+        return scene, {}
+    state = {"table_angle": img_obs.table_angle_deg if img_obs is not None else 0.0}
+    depth = img_obs.depth if img_obs is not None else None
+    cloud_state = {"table_angle": cloud_obs.table_angle_deg} if cloud_obs is not None else state
+    out = project_scene(scene, rig, depth=depth, state=state, cloud_state=cloud_state)
+    if isinstance(out, tuple):
+        return out
+    return out, {}
+
+
+def analyze(observations: Observation | Sequence[Observation], *, config: EstimatorConfig | None = None) -> SceneReport:
+    """One-shot analysis with a fresh :class:`StateEstimator`."""
+    return StateEstimator(config).analyze(observations)
