@@ -5,7 +5,7 @@ import importlib
 
 import pytest
 
-MODULES = ["reclaim.scene", "reclaim.config", "reclaim.screws.types"]
+MODULES = ["reclaim.scene", "reclaim.config", "reclaim.screws.types", "reclaim.io.clouds"]
 
 
 @pytest.mark.parametrize("name", MODULES)

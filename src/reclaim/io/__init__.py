@@ -16,7 +16,8 @@ from typing import Any
 _WHERE = {
     "read_image": "images", "read_depth": "images", "write_image": "images", "describe_image": "images",
     "read_cloud": "clouds", "write_ply": "clouds", "write_pcd": "clouds", "write_cloud": "clouds",
-    "depth_to_cloud": "clouds", "describe_cloud": "clouds",
+    "depth_to_cloud": "clouds", "describe_cloud": "clouds", "read_cloud_arrays": "clouds",
+    "read_cloud_bytes": "clouds", "encode_ply": "clouds", "encode_pcd": "clouds",
     "read_calibration": "calibration", "write_opencv_yaml": "calibration",
     "write_camera_info": "calibration", "describe_calibration": "calibration",
     "read_coco": "annotations", "write_coco": "annotations", "read_via": "annotations",
