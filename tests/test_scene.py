@@ -93,7 +93,7 @@ def test_component_from_mask():
     c = Component.from_mask(m, label="pcb")
     assert c.bbox_xyxy.tolist() == [3, 2, 9, 5]
     assert c.area_px == 18
-    np.testing.assert_allclose(c.center_xy, [6.0, 3.5])
+    np.testing.assert_allclose(c.center_xy, [5.5, 3.0])  # OpenCV convention: pixel centres are integers
 
 
 @pytest.mark.parametrize(

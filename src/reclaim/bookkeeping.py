@@ -45,7 +45,7 @@ def _center_px(e: Entity) -> np.ndarray | None:
             return pts.mean(axis=0)
     if getattr(e, "mask", None) is not None and e.mask.any():
         ys, xs = np.nonzero(e.mask)
-        return np.array([xs.mean() + 0.5, ys.mean() + 0.5])
+        return np.array([xs.mean(), ys.mean()])
     return None
 
 

@@ -198,7 +198,8 @@ class StateEstimator:
 
     def analyze_table(self, table: Table, *, action: Affordance | None = None) -> SceneReport:
         """The thesis' two-view sequence: tilt to the stereo angle, take the cloud; tilt to the
-        monocular angle, take the image; then analyse both."""
+        monocular angle, take the image; then analyse both.
+        """
         cal = self.config.calibration
         table.tilt(cal.stereo_table_angle_deg)
         cloud_look = table.capture()
@@ -234,18 +235,29 @@ def _to_world(scene: Scene, img_obs: Observation | None, cloud_obs: Observation 
         if len(scene.gaps) or len(scene.screws) or len(scene.components):
             warnings.append("world: no rig (calibration) given; entities stay in their sensor frames")
         return scene, {}
+    from .errors import ReclaimError
+    from .geometry import Projector, project_scene
+
+    img_angle = img_obs.table_angle_deg if img_obs is not None else 0.0
+    cloud_angle = cloud_obs.table_angle_deg if cloud_obs is not None else img_angle
     try:
-        from .geometry import project_scene
-    except ImportError:
-        warnings.append("world: geometry block not available in this install")
+        proj = Projector.from_rig(rig)
+        scene = project_scene(
+            scene, proj, depth_map=img_obs.depth if img_obs is not None else None,
+            cloud=cloud_obs.cloud if cloud_obs is not None else None, image_angle_deg=img_angle,
+            cloud_angle_deg=cloud_angle, world_angle_deg=0.0, camera=rig.rgb_camera, cloud_frame=rig.cloud_frame)
+        outlines: dict[str, np.ndarray] = {}
+        if img_obs is not None and rig.rgb_camera in rig.cameras:
+            for g in scene.gaps:
+                if len(g.opening) >= 3:
+                    px = proj.to_pixels(g.opening, rig.rgb_camera, angle_deg=img_angle, frame=rig.cloud_frame,
+                                        frame_angle_deg=cloud_angle)
+                    if np.isfinite(px).all():
+                        outlines[g.id] = px
+    except ReclaimError as exc:
+        warnings.append(f"world: projection failed ({exc}); entities stay in their sensor frames")
         return scene, {}
-    state = {"table_angle": img_obs.table_angle_deg if img_obs is not None else 0.0}
-    depth = img_obs.depth if img_obs is not None else None
-    cloud_state = {"table_angle": cloud_obs.table_angle_deg} if cloud_obs is not None else state
-    out = project_scene(scene, rig, depth=depth, state=state, cloud_state=cloud_state)
-    if isinstance(out, tuple):
-        return out
-    return out, {}
+    return scene, outlines
 
 
 def analyze(observations: Observation | Sequence[Observation], *, config: EstimatorConfig | None = None) -> SceneReport:

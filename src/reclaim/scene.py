@@ -20,9 +20,10 @@
   timings, model versions) and is what ``reclaim analyze --json`` prints, with
   ``"schema": "reclaim.scene/1"``.
 
-Conventions (see docs/conventions.md): pixels are (x, y) with the origin at the top-left pixel's
-corner, x right, y down; boxes are ``[x0, y0, x1, y1]`` in pixels, exclusive of x1/y1; 3-D points
-are metres, in the frame named by the entity's ``frame`` (``"world"`` has z up from the table).
+Conventions (see docs/conventions.md): pixels are (x, y), x right, y down, in OpenCV's
+convention (the centre of the top-left pixel is (0, 0), as the camera matrix K assumes); boxes are
+``[x0, y0, x1, y1]`` pixel index bounds, x1/y1 exclusive; 3-D points are metres, in the frame named
+by the entity's ``frame`` (``"world"`` has z up from the table).
 """
 
 from __future__ import annotations
@@ -214,7 +215,7 @@ class Component(Entity):
             bbox, center = np.zeros(4), np.zeros(2)
         else:
             bbox = np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], dtype=np.float64)
-            center = np.array([xs.mean() + 0.5, ys.mean() + 0.5])
+            center = np.array([xs.mean(), ys.mean()])
         return cls(id=id, label=label, score=score, bbox_xyxy=bbox, center_xy=center, mask=m,
                    area_px=int(len(xs)), **kw)
 
@@ -534,16 +535,27 @@ class Transform:
     """A rigid transform: maps points in frame ``child`` into frame ``parent``.
 
     ``matrix`` is the (4, 4) homogeneous matrix ``parent_T_child``. ``depends_on`` names a
-    state variable (e.g. ``"table_angle"``) when the transform changes with it; the frame
-    graph in :mod:`reclaim.geometry` evaluates such transforms at a given state.
+    state variable (e.g. ``"table_angle"``, degrees) when the transform changes with it: a
+    revolute joint, ``parent_T_child(angle) = Rot(axis, origin, angle) @ matrix``, with ``axis``
+    and ``origin`` in the parent frame (default: the parent's x axis through its origin); the
+    frame graph in :mod:`reclaim.geometry` evaluates such transforms at a given state.
     """
 
     parent: str
     child: str
     matrix: np.ndarray = field(default_factory=lambda: np.eye(4))
     depends_on: str | None = None
+    axis: np.ndarray | None = None
+    origin: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        for name in ("axis", "origin"):
+            v = getattr(self, name)
+            if v is not None:
+                v = _as_array(v, f"transform {self.parent}<-{self.child}.{name}", shape=(3,))
+                if not np.isfinite(v).all():
+                    raise InputError(f"transform {self.parent}<-{self.child}: {name} has NaN/inf")
+                object.__setattr__(self, name, v)
         M = _as_array(self.matrix, f"transform {self.parent}<-{self.child}", shape=(4, 4))
         if not np.isfinite(M).all():
             raise InputError(f"transform {self.parent}<-{self.child}: matrix has NaN/inf")
@@ -554,14 +566,19 @@ class Transform:
         object.__setattr__(self, "matrix", M)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"parent": self.parent, "child": self.child, "matrix": self.matrix.tolist(),
-                "depends_on": self.depends_on}
+        d = {"parent": self.parent, "child": self.child, "matrix": self.matrix.tolist(),
+             "depends_on": self.depends_on}
+        if self.axis is not None:
+            d["axis"] = self.axis.tolist()
+        if self.origin is not None:
+            d["origin"] = self.origin.tolist()
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Transform:
         try:
             return cls(parent=str(d["parent"]), child=str(d["child"]), matrix=d["matrix"],
-                       depends_on=d.get("depends_on"))
+                       depends_on=d.get("depends_on"), axis=d.get("axis"), origin=d.get("origin"))
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"transform: expected parent, child, matrix; found {sorted(d)}") from exc
 
@@ -569,7 +586,8 @@ class Transform:
         if not isinstance(other, Transform):
             return NotImplemented
         return (self.parent, self.child, self.depends_on) == (other.parent, other.child, other.depends_on) \
-            and np.array_equal(self.matrix, other.matrix)
+            and np.array_equal(self.matrix, other.matrix) and equal_values(self.axis, other.axis) \
+            and equal_values(self.origin, other.origin)
 
     __hash__ = None  # type: ignore[assignment]
 
