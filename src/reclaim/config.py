@@ -176,14 +176,35 @@ class GapConfig(BlockConfig):
     enabled: bool = Field(True, description="run the gap block")
     roi: list[float] | None = Field(None, description="passthrough [x0, x1, y0, y1, z0, z1] (m); None = automatic")
     auto_roi: bool = Field(True, description="find the device footprint automatically when roi is None")
-    voxel_size_m: float | None = Field(None, gt=0, description="voxel downsampling before the pipeline; None = off")
+    voxel_size_m: float | None = Field(
+        0.001, gt=0, description="working voxel size (m): SOR, threshold and clustering run on voxel centroids, "
+        "every input point keeps its voxel's label; None = every point (slow on dense clouds)")
     sor_k: int = Field(150, ge=1, description="statistical outlier removal: neighbours (thesis 150)")
     sor_alpha: float = Field(1.0, ge=0, description="SOR: drop points beyond mean + alpha * std")
-    depth_axis: Literal["x", "y", "z"] = Field("z", description="axis along which depth is measured")
+    depth_axis: Literal["x", "y", "z", "-x", "-y", "-z"] = Field(
+        "z", description="axis along which depth grows: 'z' for a camera frame, '-z' for a z-up frame")
     threshold: Literal["otsu", "minimum", "li", "yen"] | float = Field(
-        "otsu", description="surface/gap depth threshold: method or a fixed value (m)")
+        "otsu", description="surface/gap depth threshold: method or a fixed coordinate on the depth axis (m)")
+    threshold_bins: int = Field(256, ge=8, description="bins of the depth histogram (thesis 256)")
+    min_threshold_depth_m: float = Field(
+        0.001, ge=0, description="an automatic threshold lies at least this far below the surface (m)")
+    min_gap_depth_m: float = Field(
+        0.0015, ge=0, description="gap points must lie this far below the surface on average, and a gap this "
+        "deep, else 'no gaps' (lid on, backside up)")
+    hysteresis: bool = Field(
+        True, description="grow each gap from its points below the threshold to the connected points below "
+        "the noise floor (surface + max(min_threshold_depth_m, 4 sigma)); False = the thesis' single threshold")
+    median_depth: bool = Field(
+        True, description="threshold the median depth of each point's SOR neighbours, not its own (noise, "
+        "reflections); False = the thesis' per-point depth")
+    level_surface: bool = Field(True, description="fit a plane to the device rim and measure depth from it (tilt)")
+    surface_band_m: float = Field(0.005, gt=0, description="width of the rim band that gives the surface plane (m)")
+    roi_margin_m: float = Field(0.002, ge=0, description="automatic ROI: shrink the device footprint by this (m)")
     clustering: Literal["dbscan", "hdbscan", "kmeans"] = Field("dbscan", description="clustering of gap points")
     dbscan_eps_m: float = Field(0.006, gt=0, description="DBSCAN eps (m; thesis 6 mm)")
+    cluster_depth_scale: float = Field(
+        0.0, ge=0, description="scale of the depth coordinate in the clustering: 0 = in the plane (a void that "
+        "steps down stays one gap), 1 = the thesis' 3-D clustering")
     dbscan_min_samples: int = Field(10, ge=1, description="DBSCAN core-point neighbours")
     hdbscan_min_cluster_size: int = Field(15, ge=2, description="HDBSCAN minimum cluster size (thesis 15)")
     kmeans_k: int = Field(4, ge=1, description="k-means clusters")
@@ -191,6 +212,8 @@ class GapConfig(BlockConfig):
         "auto", description="hull = thesis correction; integrated = depth below the surface over the opening")
     min_volume_cm3: float = Field(0.1, ge=0, description="volume filter lower bound (thesis 0.1)")
     max_volume_cm3: float = Field(50.0, gt=0, description="volume filter upper bound (thesis 50)")
+    grid_cell_m: float = Field(0.001, gt=0, description="integrated volume: cell of the depth raster (m)")
+    min_points: int = Field(10, ge=1, description="clouds (after the ROI) with fewer points give no gaps")
     match_distance_m: float = Field(0.025, gt=0, description="evaluation: centre distance for a match (thesis 25 mm)")
 
 
@@ -241,22 +264,38 @@ class RelationsConfig(BlockConfig):
 
 
 class LcdConfig(BlockConfig):
-    """LCD TV frame removal: scan edges, geometry checks and the milling path."""
+    """LCD TV frame removal: scan edges, geometry checks and the milling path (docs/lcd.md)."""
 
-    smoothing_window: int = Field(5, ge=1, description="median filter window over the range readings (samples)")
-    edge_min_step_mm: float = Field(3.0, gt=0, description="smallest distance step counted as an edge (mm)")
-    max_edges: int = Field(4, ge=1, description="only the first edges count (thesis: 4)")
-    safety_margin_mm: float = Field(5.0, ge=0, description="path keeps this far inside the frame edge (mm)")
+    smoothing_window: int = Field(5, ge=1, description="median filter window over the range readings (samples; made odd)")
+    step_window: int = Field(8, ge=2, description="samples either side whose medians are compared to find a step")
+    edge_min_step_mm: float = Field(2.5, gt=0, description="a step counts as an edge above this change in distance (mm)")
+    edge_hysteresis: float = Field(0.5, gt=0, le=1, description="an edge extends while its step stays above this fraction of edge_min_step_mm")
+    beam_radius_mm: float = Field(2.0, ge=0, description="ultrasonic footprint radius along the pass; edges are corrected by it (mm)")
+    sensor_height_mm: float = Field(250.0, gt=0, description="height of the sensor faces above the track during the scan (mm)")
+    min_range_mm: float = Field(20.0, ge=0, description="readings at or below this are no echo (mm)")
+    max_range_mm: float = Field(1000.0, gt=0, description="readings at or above this are no echo (mm)")
+    sensor1_offset_mm: tuple[float, float] = Field((0.0, 0.0), description="sensor 1 beam axis minus head position (x, y) (mm)")
+    sensor2_offset_mm: tuple[float, float] = Field((0.0, 0.0), description="sensor 2 beam axis minus head position (x, y) (mm)")
+    position_sigma_mm: float = Field(0.1, ge=0, description="uncertainty of the logged head positions (mm)")
+    min_tv_thickness_mm: float = Field(20.0, gt=0, description="surfaces lower than this above the track are track or fixation edge (mm)")
+    max_recess_mm: float = Field(20.0, gt=0, description="largest step from frame top down to the screen surface (mm)")
+    level_tolerance_mm: float = Field(3.0, ge=0, description="frame tops seen at the four sides agree within this (TV lies flat) (mm)")
+    placement_tolerance_mm: float = Field(2.0, ge=0, description="the TV's bottom edge lies within this of the fixation edge (mm)")
+    safety_margin_mm: float = Field(5.0, ge=0, description="the cut keeps this far outside the screen (inner frame edge) (mm)")
     tool_radius_mm: float = Field(3.0, ge=0, description="milling tool radius (mm)")
-    cut_depth_extra_mm: float = Field(1.0, ge=0, description="cut this much deeper than the frame (mm)")
+    cut_depth_extra_mm: float = Field(1.0, ge=0, description="cut this far below the screen surface: depth = recess + this (mm)")
     min_width_mm: float = Field(300.0, gt=0, description="smallest TV width accepted (mm)")
     max_width_mm: float = Field(1500.0, gt=0, description="largest TV width accepted (mm)")
     min_height_mm: float = Field(200.0, gt=0, description="smallest TV height accepted (mm)")
     max_height_mm: float = Field(1000.0, gt=0, description="largest TV height accepted (mm)")
+    min_frame_width_mm: float = Field(5.0, ge=0, description="smallest plausible frame (bezel) width (mm)")
     max_frame_width_mm: float = Field(60.0, gt=0, description="largest plausible frame (bezel) width (mm)")
-    frame_width_tolerance_mm: float = Field(8.0, ge=0, description="left/right or top/bottom frames may differ by this")
+    frame_width_tolerance_mm: float = Field(8.0, ge=0, description="left/right or top/bottom frames may differ by this (mm)")
     feed_mm_min: float = Field(600.0, gt=0, description="milling feed rate (mm/min)")
-    safe_z_mm: float = Field(20.0, description="travel height above the TV (mm)")
+    plunge_feed_mm_min: float = Field(150.0, gt=0, description="plunge feed rate into the frame (mm/min)")
+    spindle_rpm: float = Field(18000.0, gt=0, description="spindle speed for M3 (rpm)")
+    safe_z_mm: float = Field(20.0, gt=0, description="travel height above the frame top (mm)")
+    confirm_pause: bool = Field(True, description="G-code stops (M0) at the start point for the operator to confirm")
 
 
 class EstimatorConfig(BlockConfig):

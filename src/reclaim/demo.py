@@ -95,11 +95,18 @@ def _gaps(out: Path, seed: int) -> dict[str, Any]:
 def _lcd(out: Path, seed: int) -> dict[str, Any]:
     import numpy as np
 
-    from .lcd import plan_from_scans, simulate_scan
+    from .io._atomic import atomic_write
+    from .lcd import plan_tv, simulate_scan
 
-    sim = simulate_scan(np.random.default_rng(seed), width_mm=800, height_mm=480)
-    plan = plan_from_scans(sim.sensor1, sim.sensor2)
-    return {"text": f"TV {plan.geometry.width_mm:.1f} x {plan.geometry.height_mm:.1f} mm, path ok={plan.ok}"}
+    tv = simulate_scan(np.random.default_rng(seed), width_mm=812.0, height_mm=472.0)
+    res = plan_tv(tv.scans)
+    atomic_write(out / "lcd_result.json", res.to_json())
+    if res.ok:
+        atomic_write(out / "lcd_path.gcode", res.gcode())
+    g = res.geometry
+    err_w = abs(g.width_mm - tv.truth["width_mm"]) if g is not None else float("nan")
+    return {"text": f"TV {g.width_mm:.1f} x {g.height_mm:.1f} mm (|dW| {err_w:.2f} mm), mode {res.mode}"
+            f" -> lcd_result.json, lcd_path.gcode", "mode": res.mode}
 
 
 _STEPS: list[tuple[str, Callable[[Path, int], dict[str, Any]]]] = [

@@ -113,7 +113,7 @@ def test_affordances():
     names = [(a.name, a.target) for a in out.affordances]
     assert ("unscrew", "screw_0") in names and ("cut", "wire_0") in names and ("lever", "gap_0") in names
     unscrew = [a for a in out.affordances if a.name == "unscrew" and a.target == "screw_m"][0]
-    assert unscrew.params["bit"] == "torx_t6"
+    assert unscrew.params["bit"] == "torx6"
     grasp_targets = {a.target for a in out.affordances if a.name == "grasp"}
     assert "magnet_0" not in grasp_targets  # a screw fastens it
     assert "platter_0" in grasp_targets

@@ -14,7 +14,7 @@ Policies (shared by every reader here):
       usual ``v * 257`` widening, so 8-bit data stored as 16 bits comes back unchanged), unless
       ``keep_16bit=True``.
     * **EXIF orientation is applied** (``cv2.IMREAD_COLOR`` honours the EXIF Orientation tag
-      of JPEG files, and of PNG/WebP files where OpenCV reads it), so a portrait phone photo
+      of JPEG files and the ``eXIf`` chunk of PNG files), so a portrait phone photo
       comes back upright, as browsers and annotation tools (VIA, Label Studio) show it and
       hence as their pixel coordinates refer to it. :func:`read_image_size` reports the size
       after orientation too. Pass ``exif_orientation=False`` for the stored pixel grid.
@@ -79,7 +79,7 @@ def _read_bytes(path: PathLike) -> bytes:
 
 
 def image_format(data: bytes) -> str | None:
-    """The image format named by a file's first bytes.
+    r"""The image format named by a file's first bytes.
 
     Args:
         data: the file's bytes (the first 16 are enough).
@@ -89,7 +89,7 @@ def image_format(data: bytes) -> str | None:
         are none of these.
 
     Example:
-        >>> image_format(b"\\x89PNG\\r\\n\\x1a\\n....")
+        >>> image_format(b"\x89PNG\r\n\x1a\n....")
         'png'
     """
     if data.startswith(b"\x89PNG\r\n\x1a\n"):
@@ -169,6 +169,20 @@ def _exif_orientation(tiff: bytes) -> int:
     return 1
 
 
+def _png_orientation(data: bytes) -> int:
+    """The EXIF orientation of a PNG's ``eXIf`` chunk (before the image data), 1 when absent."""
+    pos = 8
+    while pos + 8 <= len(data):
+        (length,) = struct.unpack(">I", data[pos : pos + 4])
+        ctype = data[pos + 4 : pos + 8]
+        if ctype == b"eXIf":
+            return _exif_orientation(data[pos + 8 : pos + 8 + length])
+        if ctype in (b"IDAT", b"IEND"):
+            return 1
+        pos += 12 + length
+    return 1
+
+
 def _check_complete(data: bytes, fmt: str, path: PathLike) -> None:
     """Refuse files whose end is missing (the decoders would return grey or partial images)."""
     if fmt == "png":
@@ -188,8 +202,8 @@ def _check_complete(data: bytes, fmt: str, path: PathLike) -> None:
 def read_image_size(path: PathLike, *, exif_orientation: bool = True) -> tuple[int, int]:
     """The ``(height, width)`` of an image, read from its header without decoding pixels.
 
-    PNG (IHDR), JPEG (SOF segment, swapped for EXIF orientations 5-8 when
-    ``exif_orientation``), TIFF (first page, via tifffile) and BMP are read from their headers;
+    PNG (IHDR) and JPEG (SOF segment), swapped for EXIF orientations 5-8 when
+    ``exif_orientation`` (JPEG APP1, PNG ``eXIf``); TIFF (first page, via tifffile) and BMP are read from their headers;
     WebP is decoded.
 
     Args:
@@ -215,6 +229,8 @@ def read_image_size(path: PathLike, *, exif_orientation: bool = True) -> tuple[i
     if fmt == "png" and len(head) >= 24 and head[12:16] == b"IHDR":
         w, h = struct.unpack(">II", head[16:24])
         hw = (h, w)
+        if exif_orientation and _png_orientation(head) >= 5:
+            hw = (w, h)
     elif fmt == "jpeg":
         info, _ = _jpeg_segments(head)
         if "height" not in info:  # large APP segments (thumbnails, ICC profiles)
@@ -231,7 +247,7 @@ def read_image_size(path: PathLike, *, exif_orientation: bool = True) -> tuple[i
 
         try:
             with tifffile.TiffFile(p) as tif:
-                page = tif.pages.first
+                page = tif.pages[0]
                 hw = (int(page.imagelength), int(page.imagewidth))
         except Exception as exc:  # tifffile raises many types on corrupt headers
             raise InputError(f"unreadable TIFF header ({exc})", path=p) from exc
@@ -269,8 +285,7 @@ def _decode_tiff(data: bytes, path: PathLike) -> np.ndarray:
 
     try:
         with tifffile.TiffFile(io.BytesIO(data)) as tif:
-            page = tif.pages.first
-            shape = page.shaped
+            page = tif.pages[0]
             arr = page.asarray()
             photometric = int(page.photometric)
             colormap = page.colormap
@@ -285,7 +300,6 @@ def _decode_tiff(data: bytes, path: PathLike) -> np.ndarray:
     if end > len(data):
         raise InputError(f"truncated TIFF: image data runs to byte {end}, the file has "
                          f"{len(data)} bytes", path=path)
-    del shape
     arr = np.asarray(arr)
     if arr.ndim == 3 and planar:
         arr = np.moveaxis(arr, 0, -1)
@@ -465,6 +479,8 @@ def write_image(path: PathLike, rgb: np.ndarray, *, quality: int = 95) -> Path:
             ``uint16`` (16-bit for PNG and TIFF only; ``bool`` is written as 0/255).
         quality: JPEG/WebP quality 1-100.
 
+    PNG uses OpenCV's default (fast) compression, TIFF zlib level 1, JPEG 4:2:0 chroma.
+
     Returns:
         The path written.
 
@@ -500,7 +516,7 @@ def write_image(path: PathLike, rgb: np.ndarray, *, quality: int = 95) -> Path:
             photometric = "minisblack" if arr.ndim == 2 else "rgb"
             extra = {"extrasamples": ["unassalpha"]} if arr.ndim == 3 and arr.shape[2] == 4 else {}
             tifffile.imwrite(tmp, np.ascontiguousarray(arr), photometric=photometric,
-                             compression="zlib", **extra)
+                             compression="zlib", compressionargs={"level": 1}, **extra)
         return p
     if arr.ndim == 3:
         code = cv2.COLOR_RGB2BGR if arr.shape[2] == 3 else cv2.COLOR_RGBA2BGRA
@@ -525,7 +541,7 @@ def describe_image(path: PathLike) -> dict[str, Any]:
 
     Returns:
         ``{"path", "format", "width", "height", "channels", "dtype", "bit_depth",
-        "file_size", "has_alpha", "exif_orientation" (JPEG), "min", "max", "mean"}``; the
+        "file_size", "has_alpha", "exif_orientation" (JPEG, PNG), "min", "max", "mean"}``; the
         statistics are per channel of the stored image (RGB(A) order), computed by OpenCV
         in one pass each.
 
@@ -569,4 +585,6 @@ def describe_image(path: PathLike) -> dict[str, Any]:
     }
     if fmt == "jpeg":
         info["exif_orientation"] = _jpeg_segments(p.read_bytes())[0]["orientation"]
+    elif fmt == "png":
+        info["exif_orientation"] = _png_orientation(p.read_bytes())
     return info

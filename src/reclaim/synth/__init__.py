@@ -1,0 +1,39 @@
+"""Procedural scenes with exact ground truth.
+
+* :mod:`reclaim.synth.render`: ``render_scene(rng, family, ...) -> (Observation, truth Scene)``,
+  the 2.5-D renderer (height-field parts with materials -> RGB, depth, masks, cloud).
+* :mod:`reclaim.synth.hdd`: hard-drive layouts, the 11 classes and the disassembly stages.
+* :mod:`reclaim.synth.screwheads`: the 12 head types and the artefacts, drawn from geometry.
+* :mod:`reclaim.synth.materials`: textures, materials, lighting and camera effects.
+* :mod:`reclaim.synth.writer`: ``SampleWriter`` (COCO, VIA, crops, masks, depth, PLY, YAML, truth).
+* :mod:`reclaim.synth.clouds`: drive-like 2.5-D point clouds from a stereo-like sensor model,
+  with per-point gap labels and exact gap volumes (for the gap block).
+
+Names are loaded lazily, so ``import reclaim.synth`` stays light.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_WHERE = {
+    "render_scene": "render", "render": "render", "Rendered": "render", "FAMILIES": "render",
+    "STAGES": "render", "LIGHTINGS": "render",
+    "SampleWriter": "writer", "CATEGORIES": "writer", "CROP_CLASSES": "writer",
+    "HEAD_TYPES": "screwheads", "HEAD_TYPE_NAMES": "screwheads", "HeadType": "screwheads",
+    "ARTEFACT_KINDS": "screwheads", "HDD_CLASSES": "hdd", "HDD_STAGES": "hdd",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    mod = _WHERE.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'reclaim.synth' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+
+
+def __dir__() -> list[str]:
+    return __all__

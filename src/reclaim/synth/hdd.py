@@ -1,0 +1,784 @@
+"""Hard drives (3.5" and 2.5") at each disassembly stage, built as 2.5D layers.
+
+The 11 component classes of the thesis' taxonomy are :data:`HDD_CLASSES`; the stages
+:data:`HDD_STAGES` are ``lid_on``, ``lid_off``, ``platter_out``, ``arm_out``, ``pcb_up`` and
+``empty_bay``. :func:`build_hdd` lays a drive out in its own millimetre frame, varying what
+brands vary (arm side, magnet outline, number of clamp screws, lid screw pattern, labels,
+screw head types, colours), damages or displaces about 5% of drives (scratched platter, moved
+magnet), and draws the parts into a :class:`~reclaim.synth.scene2d.Canvas`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+
+from .materials import material_patch, value_noise
+from .scene2d import NEG, Canvas, Layer, circle_mm, rect_mm
+from .screwheads import HEAD_TYPE_NAMES, HEAD_TYPES, apply_host_artefact, artefact_layer, screw_layer
+
+__all__ = ["HDD_CLASSES", "HDD_STAGES", "HDDBuild", "build_hdd"]
+
+HDD_CLASSES: tuple[str, ...] = ("magnet", "fpc", "rw_head", "spindle_hub", "platters_clamp", "platter", "bay",
+                                "lid", "pcb", "head_contacts", "top_dumper")
+HDD_STAGES: tuple[str, ...] = ("lid_on", "lid_off", "platter_out", "arm_out", "pcb_up", "empty_bay")
+_STAGE_P = (0.16, 0.34, 0.14, 0.12, 0.16, 0.08)
+
+
+@dataclass
+class HDDBuild:
+    """What :func:`build_hdd` drew.
+
+    Attributes:
+        stage, form_factor: what was drawn.
+        layers: indices (into ``canvas.layers``) of every layer of the drive.
+        artefacts: host artefacts (holes, stickers, printed circles) as dicts with name, kind,
+            center_px, radius_px, radius_mm, host (layer index).
+        fastens: screw layer index -> index of the part it fastens.
+        footprint_mm: (length, width) of the drive.
+        params: the layout choices (JSON-able), for the truth's metadata.
+    """
+
+    stage: str
+    form_factor: str
+    layers: list[int] = field(default_factory=list)
+    artefacts: list[dict[str, Any]] = field(default_factory=list)
+    fastens: dict[int, int] = field(default_factory=dict)
+    footprint_mm: tuple[float, float] = (147.0, 101.6)
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+# ------------------------------------------------------------------------------------------
+# layer helpers
+# ------------------------------------------------------------------------------------------
+
+
+class _Builder:
+    def __init__(self, canvas: Canvas, rng: np.random.Generator, L: float, Wd: float) -> None:
+        self.c = canvas
+        self.rng = rng
+        self.L, self.Wd = L, Wd
+        self.flip_y = False
+        self.flip_x = False
+        self.build: HDDBuild | None = None
+        self.counts: dict[str, int] = {}
+
+    # device corner coords (0..L, 0..Wd) -> centred device coords, with the brand's mirroring
+    def dev(self, p: np.ndarray) -> np.ndarray:
+        q = np.asarray(p, np.float64).reshape(-1, 2).copy()
+        if self.flip_x:
+            q[:, 0] = self.L - q[:, 0]
+        if self.flip_y:
+            q[:, 1] = self.Wd - q[:, 1]
+        q[:, 0] -= self.L / 2
+        q[:, 1] -= self.Wd / 2
+        return q
+
+    def px(self, p_mm: tuple[float, float], h_mm: float) -> tuple[float, float]:
+        u = self.c.proj.to_px(self.dev(np.asarray(p_mm)), h_mm * 1e-3)[0]
+        return float(u[0]), float(u[1])
+
+    def name(self, label: str) -> str:
+        n = self.counts.get(label, 0)
+        self.counts[label] = n + 1
+        return f"{label}_{n}"
+
+    def angle(self, local: float = 0.0) -> float:
+        a = local
+        if self.flip_x:
+            a = math.pi - a
+        if self.flip_y:
+            a = -a
+        return self.c.proj.angle_rad + a
+
+    def part(self, label: str, kind: str, polys: list[np.ndarray], h_mm: float, material: str, *,
+             holes: list[np.ndarray] = (), color=None, brush_local: float = 0.0, center_mm=None,
+             ) -> Layer | None:
+        """A flat-topped part (heights can be edited on the returned layer before adding)."""
+        h_m = h_mm * 1e-3
+        r = self.c.raster([self.dev(p) for p in polys], h_m, holes_mm=[self.dev(p) for p in holes])
+        if r is None:
+            return None
+        x0, y0, m = r
+        hh, ww = m.shape
+        ppm = self.c.proj.px_per_mm(h_m)
+        cxy = None
+        if center_mm is not None:
+            u = self.px(center_mm, h_mm)
+            cxy = (u[0] - x0, u[1] - y0)
+        albedo, gloss, mirror = material_patch(self.rng, material, hh, ww, px_per_mm=ppm,
+                                               angle_rad=self.angle(brush_local), center_xy=cxy, color=color)
+        height = np.where(m, np.float32(h_m), NEG).astype(np.float32)
+        return Layer(self.name(label) if label else self.name(kind), label, kind, x0, y0, height, albedo, gloss,
+                     mirror, {"h_mm": h_mm, "material": material})
+
+    def local_mask(self, lay: Layer, polys: list[np.ndarray], h_mm: float) -> np.ndarray:
+        """Rasterise polygons into a layer's own patch (bool, same shape)."""
+        m = np.zeros(lay.height.shape, np.uint8)
+        off = np.array([lay.x0 + 0.5, lay.y0 + 0.5])
+        pts = [np.round((self.c.proj.to_px(self.dev(p), h_mm * 1e-3) - off) * 16).astype(np.int32) for p in polys]
+        cv2.fillPoly(m, pts, 1, cv2.LINE_8, 4)
+        return m.astype(bool)
+
+    def local_rho(self, lay: Layer, center_mm: tuple[float, float], h_mm: float) -> np.ndarray:
+        """Distance (mm) of each patch pixel from a device point."""
+        u = self.px(center_mm, h_mm)
+        xx, yy = self.c.grid(lay.x0, lay.y0, *lay.height.shape)
+        ppm = self.c.proj.px_per_mm(h_mm * 1e-3)
+        return (np.sqrt((xx - np.float32(u[0])) ** 2 + (yy - np.float32(u[1])) ** 2) / np.float32(ppm)).astype(
+            np.float32)
+
+    def add(self, lay: Layer | None) -> int | None:
+        if lay is None:
+            return None
+        i = self.c.add(lay)
+        lay.meta["added"] = True
+        assert self.build is not None
+        self.build.layers.append(i)
+        return i
+
+    def merge(self, child: int | None, parent: int) -> None:
+        """Layer ``child`` is drawn separately but is the same part as ``parent``."""
+        if child is not None:
+            self.c.layers[child].meta["merged_into"] = parent
+
+    def surface_h_mm(self, lay: Layer, p_mm: tuple[float, float], h_guess_mm: float) -> float | None:
+        u = self.px(p_mm, h_guess_mm)
+        ix, iy = int(u[0]) - lay.x0, int(u[1]) - lay.y0
+        h, w = lay.height.shape
+        if not (0 <= ix < w and 0 <= iy < h) or not np.isfinite(lay.height[iy, ix]):
+            return None
+        return float(lay.height[iy, ix]) * 1e3
+
+    def screw(self, host_idx: int | None, host: Layer, p_mm: tuple[float, float], head_type: str, *,
+              h_guess_mm: float, **kw: Any) -> int | None:
+        seat = self.surface_h_mm(host, p_mm, h_guess_mm)
+        if seat is None:
+            return None
+        lay = screw_layer(self.c, self.rng, name=self.name("screw"), center_px=self.px(p_mm, seat),
+                          seat_h_m=seat * 1e-3, head_type=head_type, **kw)
+        if not self._seated(host, lay):
+            return None  # no room for the head on this part
+        i = self.add(lay)
+        if i is not None and host_idx is not None:
+            assert self.build is not None
+            self.build.fastens[i] = host_idx
+            lay.meta["fastens"] = host.name
+        return i
+
+    def _seated(self, host: Layer, lay: Layer) -> bool:
+        """Whether the host part carries most of a ring just outside the screw head."""
+        cx, cy = lay.meta["center_px"]
+        r = lay.meta["radius_px"]
+        t = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+        rr = 1.35 * r + 1.5
+        xs = (cx + rr * np.cos(t) - host.x0).astype(int)
+        ys = (cy + rr * np.sin(t) - host.y0).astype(int)
+        h, w = host.height.shape
+        ok = (xs >= 0) & (xs < w) & (ys >= 0) & (ys < h)
+        on = np.zeros(len(t), bool)
+        on[ok] = np.isfinite(host.height[ys[ok], xs[ok]])
+        return bool(on.mean() >= 0.8)
+
+    def host_artefact(self, host: Layer, p_mm: tuple[float, float], kind: str, d_mm: float, h_guess_mm: float
+                      ) -> None:
+        if host.meta.get("added"):
+            raise RuntimeError(f"{host.name} is already composited: cut its artefacts before adding it")
+        seat = self.surface_h_mm(host, p_mm, h_guess_mm)
+        if seat is None:
+            return
+        info = apply_host_artefact(host, self.c, self.rng, kind=kind, center_px=self.px(p_mm, seat),
+                                   diameter_mm=d_mm)
+        if info:
+            info["name"] = self.name("artefact")
+            info["host_name"] = host.name
+            assert self.build is not None
+            self.build.artefacts.append(info)
+
+    def raised_artefact(self, host: Layer, p_mm: tuple[float, float], kind: str, h_guess_mm: float,
+                        d_mm: float | None = None) -> int | None:
+        seat = self.surface_h_mm(host, p_mm, h_guess_mm)
+        if seat is None:
+            return None
+        lay = artefact_layer(self.c, self.rng, name=self.name("artefact"), kind=kind,
+                             center_px=self.px(p_mm, seat), seat_h_m=seat * 1e-3, diameter_mm=d_mm)
+        lay.meta["host_name"] = host.name
+        return self.add(lay)
+
+    # -- surface details -------------------------------------------------------------------
+    def scratches(self, lay: Layer, n: int, *, strength: float = 0.12, length_px: float = 80.0,
+                  mirror_drop: float = 0.0) -> None:
+        h, w = lay.height.shape
+        if n <= 0 or h < 4 or w < 4:
+            return
+        m = np.zeros((h, w), np.uint8)
+        pts = self.rng.uniform(0, 1, (n, 2)) * [w, h]
+        ang = self.rng.uniform(0, math.pi, n)
+        ln = self.rng.uniform(0.2, 1.0, n) * length_px
+        for (x, y), a, l_ in zip(pts, ang, ln, strict=True):
+            p1 = (int((x - math.cos(a) * l_ / 2) * 16), int((y - math.sin(a) * l_ / 2) * 16))
+            p2 = (int((x + math.cos(a) * l_ / 2) * 16), int((y + math.sin(a) * l_ / 2) * 16))
+            cv2.line(m, p1, p2, int(self.rng.integers(90, 255)), 1, cv2.LINE_AA, 4)
+        a = (m.astype(np.float32) / 255.0) * np.isfinite(lay.height)
+        sign = 1.0 if self.rng.random() < 0.6 else -1.0
+        lay.albedo *= (1.0 + sign * strength * a)[..., None]
+        if mirror_drop:
+            lay.mirror *= 1.0 - mirror_drop * a
+
+    def specks(self, lay: Layer, n: int, *, r_px: float = 1.2, bright: bool = True) -> None:
+        h, w = lay.height.shape
+        if n <= 0:
+            return
+        m = np.zeros((h, w), np.uint8)
+        pts = self.rng.uniform(0, 1, (n, 2)) * [w, h]
+        rr = self.rng.uniform(0.5, 1.5, n) * r_px
+        for (x, y), r in zip(pts, rr, strict=True):
+            cv2.circle(m, (int(x * 16), int(y * 16)), max(8, int(r * 16)), 255, -1, cv2.LINE_AA, 4)
+        a = (m.astype(np.float32) / 255.0 * np.isfinite(lay.height))[..., None]
+        col = np.float32(0.95 if bright else 0.15)
+        lay.albedo *= 1 - a
+        lay.albedo += a * col
+        lay.mirror *= 1 - a[..., 0]
+
+    def text(self, lay: Layer, box_mm: tuple[float, float, float, float], h_mm: float, *, lines: int,
+             color=(0.1, 0.1, 0.1), barcode: bool = False) -> None:
+        """Print text lines (and a barcode) inside a device-mm box of a layer."""
+        x0, y0, x1, y1 = box_mm
+        c0 = self.px((x0, y0), h_mm)
+        c1 = self.px((x1, y1), h_mm)
+        ppm = self.c.proj.px_per_mm(h_mm * 1e-3)
+        h, w = lay.height.shape
+        bw, bh = int(abs(c1[0] - c0[0])) + 1, int(abs(c1[1] - c0[1])) + 1
+        # draw upright in a box-sized image, then rotate into the layer
+        side = max(bw, bh)
+        W_, H_ = int((x1 - x0) * ppm) + 1, int((y1 - y0) * ppm) + 1
+        if W_ < 8 or H_ < 8:
+            return
+        img = np.zeros((H_, W_), np.uint8)
+        lh = H_ / (lines + (2 if barcode else 0) + 0.5)
+        scale = max(0.15, lh / 32.0)
+        th = max(1, int(round(scale * 1.1)))
+        chars = "ABCDEFGHJKLMNPRSTUVWXYZ0123456789 -:/"
+        y = lh
+        for i in range(lines):
+            n = int(self.rng.integers(6, 24))
+            s = "".join(self.rng.choice(list(chars), n))
+            sc = scale * (1.3 if i == 0 else 0.9)
+            cv2.putText(img, s, (int(0.04 * W_), int(y)), cv2.FONT_HERSHEY_SIMPLEX, sc, 255, th, cv2.LINE_AA)
+            y += lh
+        if barcode:
+            bx = int(0.05 * W_)
+            top, bot = int(y), int(min(H_ - 2, y + 1.6 * lh))
+            while bx < 0.9 * W_:
+                wbar = int(self.rng.integers(1, 4) * max(1, ppm * 0.25))
+                if self.rng.random() < 0.55:
+                    img[top:bot, bx:bx + wbar] = 255
+                bx += wbar
+        del side, bw, bh
+        # place: map the upright image's corners to the layer patch through the device transform
+        src = np.float32([[0, 0], [W_, 0], [0, H_]])
+        xa, xb = (x1, x0) if self.flip_x else (x0, x1)  # keep the print readable on mirrored layouts
+        ya, yb = (y1, y0) if self.flip_y else (y0, y1)
+        dst = np.float32([self.px((xa, ya), h_mm), self.px((xb, ya), h_mm), self.px((xa, yb), h_mm)])
+        dst -= np.float32([lay.x0, lay.y0])
+        M = cv2.getAffineTransform(src, dst)
+        warped = cv2.warpAffine(img, M, (w, h), flags=cv2.INTER_LINEAR)
+        a = (warped.astype(np.float32) / 255.0 * np.isfinite(lay.height))[..., None]
+        lay.albedo *= 1 - a
+        lay.albedo += a * np.asarray(color, np.float32)
+
+
+# ------------------------------------------------------------------------------------------
+# the drive
+# ------------------------------------------------------------------------------------------
+
+
+def _sector(center, r0, r1, a0, a1, n=40) -> np.ndarray:
+    t = np.linspace(a0, a1, n)
+    outer = np.stack([center[0] + r1 * np.cos(t), center[1] + r1 * np.sin(t)], 1)
+    inner = np.stack([center[0] + r0 * np.cos(t[::-1]), center[1] + r0 * np.sin(t[::-1])], 1)
+    return np.concatenate([outer, inner])
+
+
+def _strip(a, b, w0, w1) -> np.ndarray:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    d = b - a
+    n = np.array([-d[1], d[0]]) / (np.linalg.norm(d) + 1e-9)
+    return np.array([a + n * w0 / 2, b + n * w1 / 2, b - n * w1 / 2, a - n * w0 / 2])
+
+
+_SMALL_TYPES = tuple(n for n in HEAD_TYPE_NAMES if HEAD_TYPES[n].head_diameter_mm[0] <= 6.0)
+
+
+def _pick_types(rng: np.random.Generator, usual: list[str], p_any: float = 0.25) -> str:
+    """A brand's head type: usually one of ``usual``, sometimes any type that fits a drive."""
+    if rng.random() < p_any:
+        return str(rng.choice(_SMALL_TYPES))
+    return str(rng.choice(usual))
+
+
+def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = None,
+              form_factor: str | None = None, damage: float = 0.05) -> HDDBuild:
+    """Draw a hard drive into ``canvas`` (whose projector holds the device pose).
+
+    Args:
+        canvas: the canvas; the drive is centred at the projector's device origin.
+        rng: random generator (every layout and appearance choice).
+        stage: one of :data:`HDD_STAGES`, random when None.
+        form_factor: ``"3.5"`` or ``"2.5"``, random (mostly 3.5) when None.
+        damage: probability of a damaged or displaced part.
+
+    Returns:
+        What was drawn (layer indices, artefacts, which screw fastens which part).
+    """
+    if stage is None:
+        stage = str(rng.choice(HDD_STAGES, p=_STAGE_P))
+    if stage not in HDD_STAGES:
+        from ..errors import InputError
+
+        raise InputError(f"hdd stage: expected one of {', '.join(HDD_STAGES)}, found {stage!r}")
+    ff = form_factor or ("3.5" if rng.random() < 0.8 else "2.5")
+    s = 1.0 if ff == "3.5" else 0.684  # plan scale
+    hs = 1.0 if ff == "3.5" else 0.364  # height scale
+    L, Wd = (147.0, 101.6) if ff == "3.5" else (100.0, 69.85)
+    b = _Builder(canvas, rng, L, Wd)
+    b.flip_y = bool(rng.random() < 0.5)
+    b.flip_x = bool(rng.random() < 0.15)
+    build = HDDBuild(stage=stage, form_factor=ff, footprint_mm=(L, Wd))
+    b.build = build
+    damaged = bool(rng.random() < damage)
+    params: dict[str, Any] = {"flip_x": b.flip_x, "flip_y": b.flip_y, "damaged": damaged}
+
+    # layout (device corner coords, mm)
+    pc = (51.0 * s + rng.normal(0, 0.5) * s, 50.8 * s)
+    rp = 47.5 * s
+    pivot = (108.5 * s + rng.normal(0, 1.0) * s, 41.5 * s + rng.normal(0, 1.5) * s)
+    rim_h = 26.1 * hs
+    floor_h = rng.uniform(5.0, 7.0) * hs
+    n_platters = int(rng.integers(1, 5))
+    platter_h = (floor_h + 4.0 * hs + n_platters * 3.2 * hs) if ff == "3.5" else floor_h + 2.5 * hs
+    platter_h = min(platter_h, rim_h - 4.5 * hs)
+    rim_w = rng.uniform(3.5, 5.5) * s
+    lid_screw_type = _pick_types(rng, ["T8", "T8", "T9", "T7"] if ff == "3.5" else ["T6", "T6", "PH1", "T7"])
+    small_type = _pick_types(rng, ["T6", "T7", "T8"] if ff == "3.5" else ["T6", "T6", "T7"])
+    n_clamp = int(rng.choice([0, 3, 4, 5, 6, 6, 8]))
+    params.update(pivot_mm=pivot, platter_center_mm=pc, n_platters=n_platters, n_clamp_screws=n_clamp,
+                  lid_screw_type=lid_screw_type)
+    # lid screw positions: corners and a few along the long sides
+    inset = rim_w * 0.55 + 1.2 * s
+    lid_pts = [(inset + 2 * s, inset), (L - inset - 2 * s, inset), (inset + 2 * s, Wd - inset),
+               (L - inset - 2 * s, Wd - inset)]
+    for _ in range(int(rng.integers(0, 4))):
+        x = float(rng.uniform(0.25, 0.8) * L)
+        lid_pts.append((x, inset if rng.random() < 0.5 else Wd - inset))
+    if rng.random() < 0.5:
+        lid_pts.append((L - inset, Wd / 2 + rng.uniform(-10, 10) * s))
+
+    flipped = stage == "pcb_up"
+    if flipped:
+        b.flip_x = not b.flip_x  # the drive lies upside down: its left-right swaps
+
+    # --- bay ------------------------------------------------------------------------------
+    outer = rect_mm(0, 0, L, Wd, chamfer=rng.uniform(1.0, 4.0) * s)
+    cav_circle = circle_mm(pc, rp + rng.uniform(1.0, 2.5) * s)
+    act = np.array([[pc[0] + 20 * s, rim_w], [L - rim_w, rim_w], [L - rim_w, Wd - rim_w],
+                    [pc[0] + 25 * s, Wd - rim_w]])
+    bay = b.part("bay", "component", [outer], rim_h, "cast_aluminium" if not flipped else "machined_aluminium",
+                 brush_local=0.0)
+    assert bay is not None
+    if not flipped:
+        cav = b.local_mask(bay, [cav_circle], rim_h) | b.local_mask(bay, [act], rim_h)
+        rho = b.local_rho(bay, pc, rim_h)
+        floor = np.full(rho.shape, floor_h, np.float32)
+        floor = np.where((rho > 14 * s) & (rho < rp - 1.0 * s), floor_h - 1.2 * hs, floor)  # motor recess ring
+        floor = np.where(rho < 14 * s, floor_h + 1.5 * hs, floor)
+        bay.height = np.where(cav & np.isfinite(bay.height), floor * 1e-3, bay.height).astype(np.float32)
+        # dark coating on the floor and the inside of the casting
+        fl_alb, fl_g, fl_m = material_patch(rng, "dark_coating" if rng.random() < 0.75 else "cast_aluminium",
+                                            *bay.height.shape, px_per_mm=canvas.proj.px_per_mm(floor_h * 1e-3))
+        c3 = cav[..., None]
+        bay.albedo = np.where(c3, fl_alb, bay.albedo)
+        bay.gloss = np.where(cav, fl_g, bay.gloss)
+        bay.mirror = np.where(cav, fl_m, bay.mirror)
+        b.scratches(bay, int(rng.integers(10, 60)), strength=0.15,
+                    length_px=30 * canvas.proj.px_per_mm(rim_h * 1e-3))
+        if stage != "lid_on":
+            for p in lid_pts:
+                b.host_artefact(bay, p, "empty_hole", rng.uniform(2.2, 3.0) * (s ** 0.5), rim_h)
+            for _ in range(int(rng.integers(0, 4))):
+                b.host_artefact(bay, (rng.uniform(0.1, 0.9) * L, rng.choice([inset, Wd - inset])),
+                                "printed_circle" if rng.random() < 0.5 else "empty_hole",
+                                rng.uniform(1.5, 3.5), rim_h)
+    else:
+        b.scratches(bay, int(rng.integers(10, 40)), strength=0.1, length_px=30 * canvas.proj.px_per_mm(rim_h * 1e-3))
+    i_bay = b.add(bay)
+
+    # --- stages ---------------------------------------------------------------------------
+    if stage == "lid_on":
+        _lid(b, rng, L, Wd, s, hs, rim_h, rim_w, pc, pivot, lid_pts, lid_screw_type, i_bay, params)
+    elif flipped:
+        _pcb_side(b, rng, L, Wd, s, hs, rim_h, pc, small_type, params)
+    elif stage != "empty_bay":
+        _internals(b, rng, stage, L, Wd, s, hs, rim_h, rim_w, floor_h, platter_h, pc, rp, pivot, n_clamp,
+                   small_type, damaged, params)
+    build.params = params
+    return build
+
+
+def _lid(b, rng, L, Wd, s, hs, rim_h, rim_w, pc, pivot, lid_pts, lid_type, i_bay, params) -> None:
+    lid_h = rim_h + 0.6 * hs
+    mat = "lid_steel" if rng.random() < 0.6 else "brushed_aluminium"
+    lid = b.part("lid", "component", [rect_mm(0.4, 0.4, L - 0.4, Wd - 0.4, chamfer=3.0 * s)], lid_h, mat,
+                 brush_local=float(rng.choice([0.0, math.pi / 2])))
+    assert lid is not None
+    # stamped relief: a raised dome over the platter and a pocket over the actuator
+    rho = b.local_rho(lid, pc, lid_h)
+    relief = np.where(rho < 46.5 * s, 0.5, 0.0) * hs + np.where(rho < 46.0 * s, 0.0, 0.0)
+    act = b.local_mask(lid, [circle_mm(pivot, 20 * s)], lid_h)
+    relief = relief - np.where(act, 0.4 * hs, 0.0)
+    lid.height = np.where(np.isfinite(lid.height), lid.height + relief.astype(np.float32) * 1e-3, NEG).astype(
+        np.float32)
+    # the label
+    lw, lhh = rng.uniform(55, 80) * s, rng.uniform(38, 60) * s
+    lx, ly = rng.uniform(8, L - lw - 8) if L - lw - 16 > 0 else 8.0, rng.uniform(6, max(6.5, Wd - lhh - 6))
+    lab = b.local_mask(lid, [rect_mm(lx, ly, lx + lw, ly + lhh, chamfer=1.0)], lid_h)
+    col = np.asarray([(0.93, 0.93, 0.91), (0.78, 0.79, 0.80), (0.95, 0.92, 0.80), (0.9, 0.9, 0.93)][
+        int(rng.integers(0, 4))], np.float32)
+    lid.albedo = np.where(lab[..., None], col * (1.0 + 0.02 * value_noise(rng, *lab.shape, cell=20)[..., None]),
+                          lid.albedo).astype(np.float32)
+    lid.gloss = np.where(lab, 0.12, lid.gloss).astype(np.float32)
+    lid.mirror = np.where(lab, 0.0, lid.mirror).astype(np.float32)
+    lid.height = np.where(lab & np.isfinite(lid.height), lid.height + np.float32(0.1e-3), lid.height)
+    b.text(lid, (lx + 2, ly + 2, lx + lw - 2, ly + lhh * 0.75), lid_h, lines=int(rng.integers(3, 7)),
+           barcode=True)
+    if rng.random() < 0.7:  # a band of colour / logo block
+        band = b.local_mask(lid, [rect_mm(lx, ly + lhh * 0.8, lx + lw, ly + lhh)], lid_h) & lab
+        bc = np.asarray([(0.1, 0.2, 0.55), (0.1, 0.45, 0.25), (0.7, 0.1, 0.1), (0.1, 0.1, 0.1)][
+            int(rng.integers(0, 4))], np.float32)
+        lid.albedo[band] = bc
+    b.scratches(lid, int(rng.integers(5, 30)), strength=0.12, length_px=20 * b.c.proj.px_per_mm(lid_h * 1e-3))
+    if rng.random() < 0.5:
+        b.host_artefact(lid, (rng.uniform(0.1, 0.9) * L, rng.uniform(0.1, 0.9) * Wd), "sticker",
+                        rng.uniform(6, 12) * s, lid_h)
+    for _ in range(int(rng.integers(0, 3))):
+        b.host_artefact(lid, (rng.uniform(0.05, 0.95) * L, rng.uniform(0.05, 0.95) * Wd), "printed_circle",
+                        rng.uniform(2, 6), lid_h)
+    # one screw position may be empty (the screw already out)
+    empty = int(rng.integers(0, len(lid_pts))) if rng.random() < 0.3 else -1
+    if empty >= 0:
+        b.host_artefact(lid, lid_pts[empty], "empty_hole", 2.6, lid_h)
+    i_lid = b.add(lid)
+    for k, p in enumerate(lid_pts):
+        if k != empty:
+            b.screw(i_lid, lid, p, lid_type, h_guess_mm=lid_h)
+    b.screw(i_lid, lid, pc, lid_type if rng.random() < 0.7 else "T6", h_guess_mm=lid_h)
+    b.screw(i_lid, lid, pivot, lid_type if rng.random() < 0.7 else "T6", h_guess_mm=lid_h)
+    del i_bay
+
+
+def _internals(b, rng, stage, L, Wd, s, hs, rim_h, rim_w, floor_h, platter_h, pc, rp, pivot, n_clamp,
+               small_type, damaged, params) -> None:
+    platter_in = stage == "lid_off"
+    arm_in = stage in ("lid_off", "platter_out")
+    hub_h = platter_h + 2.2 * hs
+    # spindle hub (motor): under the clamp while the platters are in
+    hub = b.part("spindle_hub", "component", [circle_mm(pc, 12.5 * s)], hub_h, "machined_aluminium",
+                 center_mm=pc)
+    if hub is not None:
+        rho = b.local_rho(hub, pc, hub_h)
+        if not platter_in:  # the seat ring of the platters shows
+            seat = b.part("spindle_hub", "component", [circle_mm(pc, 16.0 * s)], hub_h - 2.0 * hs, "clamp",
+                          center_mm=pc)
+        else:
+            seat = None
+        hub.height = np.where(rho < 3.0 * s, hub.height - np.float32(0.8e-3 * hs), hub.height).astype(np.float32)
+        if not platter_in:
+            k = int(rng.choice([3, 4, 6, 8]))
+            for j in range(k):
+                t = 2 * math.pi * j / k + rng.uniform(0, 1)
+                b.host_artefact(hub, (pc[0] + 8.5 * s * math.cos(t), pc[1] + 8.5 * s * math.sin(t)),
+                                "empty_hole", 2.0 * s ** 0.5, hub_h)
+        i_hub = b.add(hub)
+        if seat is not None:  # same part: merge the seat ring into the hub layer
+            b.merge(b.add(seat), i_hub)
+    if platter_in:
+        plat = b.part("platter", "component", [circle_mm(pc, rp)], platter_h, "platter", holes=[], center_mm=pc)
+        if plat is not None:
+            if damaged and rng.random() < 0.6:
+                b.scratches(plat, int(rng.integers(5, 25)), strength=0.5, length_px=200, mirror_drop=0.9)
+                params["damage"] = "scratched_platter"
+            b.specks(plat, int(rng.integers(0, 40)), r_px=max(0.7, 0.15 * b.c.proj.px_per_mm(platter_h * 1e-3)))
+            smudge = np.clip(value_noise(rng, *plat.height.shape, cell=30 * b.c.proj.px_per_mm(0.0)), -1, 1)
+            plat.mirror *= (0.9 + 0.1 * smudge).astype(np.float32)
+            b.add(plat)
+        # clamp
+        cl_h = hub_h + 0.8 * hs
+        r_out = rng.uniform(13.0, 16.0) * s
+        clamp = b.part("platters_clamp", "component", [circle_mm(pc, r_out)], cl_h, "clamp",
+                       holes=[circle_mm(pc, rng.uniform(3.5, 5.5) * s)], center_mm=pc)
+        if clamp is not None:
+            rho = b.local_rho(clamp, pc, cl_h)
+            # machined steps: a raised inner ring and a chamfered outer edge
+            prof = np.where(rho < r_out * 0.72, 0.5, 0.0) + np.where(rho > r_out * 0.93, -0.4, 0.0)
+            clamp.height = np.where(np.isfinite(clamp.height), clamp.height + prof.astype(np.float32) * 1e-3 * hs,
+                                    NEG).astype(np.float32)
+            ct = small_type if rng.random() < 0.7 else str(rng.choice(["T6", "T7", "T8", "T9", "PH1", "Allen2.5"]))
+            rs = r_out * 0.62
+            a0 = rng.uniform(0, 2 * math.pi)
+            for j in range(n_clamp):
+                if rng.random() < 0.5:
+                    t2 = a0 + 2 * math.pi * j / n_clamp + math.pi / n_clamp
+                    b.host_artefact(clamp, (pc[0] + rs * math.cos(t2), pc[1] + rs * math.sin(t2)), "empty_hole",
+                                    1.6 * s ** 0.5, cl_h)
+            i_cl = b.add(clamp)
+            if n_clamp == 0:  # one centre screw
+                b.screw(i_cl, clamp, pc, "T9" if rng.random() < 0.5 else ct, h_guess_mm=cl_h)
+            for j in range(n_clamp):
+                t = a0 + 2 * math.pi * j / n_clamp
+                b.screw(i_cl, clamp, (pc[0] + rs * math.cos(t), pc[1] + rs * math.sin(t)), ct, h_guess_mm=cl_h,
+                        style="wafer" if rng.random() < 0.7 else None)
+    # magnet (the voice-coil motor's top plate): a sector around the pivot, away from the platter
+    mag_h = rim_h - rng.uniform(2.0, 4.0) * hs
+    a_back = 0.0 + rng.normal(0, 0.15)  # points to +x (away from the platter)
+    half = rng.uniform(0.8, 1.35)
+    r0, r1 = rng.uniform(10, 14) * s, rng.uniform(30, 42) * s
+    mag_poly = _sector(pivot, r0, r1, a_back - half, a_back + half)
+    if rng.random() < 0.6:  # mounting ears
+        ear1 = circle_mm((pivot[0] + r1 * math.cos(a_back - half) * 0.9, pivot[1] + r1 * math.sin(a_back - half) * 0.9),
+                         5.5 * s)
+        ear2 = circle_mm((pivot[0] + r1 * math.cos(a_back + half) * 0.9, pivot[1] + r1 * math.sin(a_back + half) * 0.9),
+                         5.5 * s)
+        polys = [mag_poly, ear1, ear2]
+    else:
+        polys = [mag_poly]
+    clip = np.array([[rim_w, rim_w], [L - rim_w, rim_w], [L - rim_w, Wd - rim_w], [rim_w, Wd - rim_w]])
+    polys = [np.clip(p, clip.min(0), clip.max(0)) for p in polys]
+    if damaged and "damage" not in params:
+        d = rng.normal(0, 4.0, 2) * s
+        polys = [p + d for p in polys]
+        params["damage"] = "moved_magnet"
+    mag = b.part("magnet", "component", polys, mag_h, "nickel" if rng.random() < 0.8 else "steel_dark",
+                 brush_local=a_back)
+    if mag is not None:
+        b.scratches(mag, int(rng.integers(3, 20)), strength=0.1, length_px=15 * b.c.proj.px_per_mm(mag_h * 1e-3))
+        for _ in range(int(rng.integers(0, 4))):
+            t = a_back + rng.uniform(-half, half) * 0.8
+            rr = rng.uniform(r0 + 3, r1 - 3)
+            b.host_artefact(mag, (pivot[0] + rr * math.cos(t), pivot[1] + rr * math.sin(t)),
+                            str(rng.choice(["empty_hole", "printed_circle", "empty_hole"])),
+                            rng.uniform(1.8, 3.5) * s ** 0.5, mag_h)
+        i_mag = b.add(mag)
+        for p in polys[1:]:
+            c = p.mean(axis=0)
+            b.screw(i_mag, mag, (float(c[0]), float(c[1])), small_type if rng.random() < 0.7 else "T8",
+                    h_guess_mm=mag_h)
+        if len(polys) == 1:
+            t = a_back + half * 0.6
+            b.screw(i_mag, mag, (pivot[0] + (r0 + r1) / 2 * math.cos(t), pivot[1] + (r0 + r1) / 2 * math.sin(t)),
+                    small_type, h_guess_mm=mag_h)
+    # top damper / air filter on the right wall
+    td_h = platter_h + 1.0 * hs
+    tx0 = L - rim_w - rng.uniform(9, 13) * s
+    ty0 = rng.uniform(0.55, 0.62) * Wd
+    td = b.part("top_dumper", "component", [rect_mm(tx0, ty0, L - rim_w - 0.5, ty0 + rng.uniform(18, 24) * s,
+                                                    chamfer=1.5 * s)], td_h, "black_plastic")
+    if td is not None:
+        inner = b.local_mask(td, [rect_mm(tx0 + 1.5 * s, ty0 + 1.5 * s, L - rim_w - 2.0 * s,
+                                          ty0 + 17 * s, chamfer=1.0 * s)], td_h)
+        fcol = np.asarray((0.9, 0.9, 0.88) if rng.random() < 0.7 else (0.5, 0.5, 0.52), np.float32)
+        td.albedo[inner] = fcol * (1 + 0.04 * rng.standard_normal((int(inner.sum()), 1))).astype(np.float32)
+        td.height[inner] -= np.float32(0.5e-3)
+        b.add(td)
+    # head contacts: the connector bracket near the bottom wall
+    hc_h = floor_h + rng.uniform(3.0, 5.0) * hs
+    hx0, hy0 = 90 * s + rng.normal(0, 2) * s, Wd - rim_w - rng.uniform(12, 16) * s
+    hx1, hy1 = L - rim_w - rng.uniform(12, 16) * s, Wd - rim_w - 1.0 * s
+    hc = b.part("head_contacts", "component", [rect_mm(hx0, hy0, hx1, hy1, chamfer=0.8 * s)], hc_h,
+                "polyimide" if rng.random() < 0.6 else "solder_mask_green")
+    if hc is not None:
+        lab = b.local_mask(hc, [rect_mm(hx0 + 6 * s, hy0 + 1.5 * s, hx1 - 6 * s, hy0 + 6.5 * s)], hc_h)
+        hc.albedo[lab] = np.float32([0.92, 0.92, 0.9])
+        hc.gloss[lab] = 0.1
+        b.text(hc, (hx0 + 6.5 * s, hy0 + 1.8 * s, hx1 - 6.5 * s, hy0 + 6.3 * s), hc_h, lines=1, barcode=True)
+        conn = b.local_mask(hc, [rect_mm(hx0 + 3 * s, hy0 - 3.5 * s, hx1 - 3 * s, hy0 + 0.5 * s)], hc_h)
+        del conn
+        second = rng.random() < 0.6
+        if not second:
+            b.host_artefact(hc, (hx1 - 3.0 * s, (hy0 + hy1) / 2), "empty_hole", 2.4, hc_h)
+        i_hc = b.add(hc)
+        ct = "T6" if rng.random() < 0.7 else small_type
+        b.screw(i_hc, hc, (hx0 + 3.0 * s, (hy0 + hy1) / 2), ct, h_guess_mm=hc_h)
+        if second:
+            b.screw(i_hc, hc, (hx1 - 3.0 * s, (hy0 + hy1) / 2), ct, h_guess_mm=hc_h)
+        # the connector block on the floor behind it
+        cb = b.part("", "other", [rect_mm(hx0 + 2 * s, hy0 - 4.0 * s, hx1 - 2 * s, hy0 + 0.2 * s)], hc_h + 1.0 * hs,
+                    "black_plastic")
+        b.add(cb)
+    # arm: actuator with E-block, arm, suspension, slider; plus its flex cable
+    if arm_in:
+        arm_h = platter_h + 1.2 * hs
+        phi = math.radians(rng.uniform(140, 200))
+        arm_len = rng.uniform(52, 60) * s
+        tip = (pivot[0] + arm_len * math.cos(phi), pivot[1] + arm_len * math.sin(phi))
+        mid = (pivot[0] + arm_len * 0.62 * math.cos(phi), pivot[1] + arm_len * 0.62 * math.sin(phi))
+        eblock = circle_mm(pivot, rng.uniform(8.5, 10.5) * s)
+        arm_poly = _strip(pivot, mid, 15 * s, 6 * s)
+        coil = _strip(pivot, (pivot[0] - 18 * s * math.cos(phi), pivot[1] - 18 * s * math.sin(phi)), 12 * s, 20 * s)
+        rw = b.part("rw_head", "component", [eblock, arm_poly, coil], arm_h, "brushed_aluminium",
+                    brush_local=phi)
+        if rw is not None:
+            # the triangular cut-out in the arm and the pivot's raised hub
+            cut = _strip((pivot[0] + 14 * s * math.cos(phi), pivot[1] + 14 * s * math.sin(phi)),
+                         (pivot[0] + arm_len * 0.52 * math.cos(phi), pivot[1] + arm_len * 0.52 * math.sin(phi)),
+                         6 * s, 1.5 * s)
+            cm = b.local_mask(rw, [cut], arm_h)
+            rw.height[cm] = NEG
+            rho = b.local_rho(rw, pivot, arm_h)
+            rw.height = np.where(np.isfinite(rw.height) & (rho < 8.5 * s), rw.height + np.float32(2.0e-3 * hs),
+                                 rw.height).astype(np.float32)
+            cmask = b.local_mask(rw, [coil], arm_h)
+            rw.albedo[cmask & (rho > 10 * s)] *= np.float32([1.0, 0.75, 0.45])  # copper coil
+            i_rw = b.add(rw)
+            # suspension (thin steel) and slider: same part
+            sus = b.part("rw_head", "component", [_strip(mid, tip, 5 * s, 1.6 * s)], arm_h - 0.4 * hs, "lid_steel",
+                         brush_local=phi)
+            if sus is not None:
+                b.merge(b.add(sus), i_rw)
+            slider = b.part("rw_head", "component", [circle_mm(tip, 1.3 * s, n=6)], arm_h - 0.2 * hs, "gold")
+            if slider is not None:
+                b.merge(b.add(slider), i_rw)
+            if rng.random() < 0.6:
+                b.screw(i_rw, rw, pivot, "T8" if rng.random() < 0.6 else small_type, h_guess_mm=arm_h + 2.0 * hs)
+            else:
+                b.raised_artefact(rw, pivot, "bearing_pivot", arm_h + 2.0 * hs, d_mm=rng.uniform(6, 9) * s)
+            # flex cable from the E-block to the bracket
+            fpc_h = floor_h + rng.uniform(2.5, 4.0) * hs
+            a = (pivot[0] + 6 * s, pivot[1] + 10 * s)
+            z = (hx0 + (hx1 - hx0) * rng.uniform(0.3, 0.6), hy0 - 1.0 * s)
+            fpc = b.part("fpc", "component", [_strip(a, z, rng.uniform(8, 13) * s, rng.uniform(10, 16) * s)], fpc_h,
+                         "polyimide")
+            if fpc is not None:
+                # copper traces along the flex
+                tr = np.zeros(fpc.height.shape, np.uint8)
+                pa, pz = np.array(b.px(a, fpc_h)), np.array(b.px(z, fpc_h))
+                d = pz - pa
+                nrm = np.array([-d[1], d[0]]) / (np.linalg.norm(d) + 1e-9)
+                wpx = 9 * s * b.c.proj.px_per_mm(fpc_h * 1e-3)
+                for t in np.linspace(-0.4, 0.4, int(rng.integers(8, 20))):
+                    p1 = pa + nrm * t * wpx - [fpc.x0, fpc.y0]
+                    p2 = pz + nrm * t * wpx * 1.2 - [fpc.x0, fpc.y0]
+                    cv2.line(tr, tuple(int(v * 16) for v in p1), tuple(int(v * 16) for v in p2), 255,
+                             max(1, int(wpx * 0.02)), cv2.LINE_AA, 4)
+                al = (tr.astype(np.float32) / 255.0)[..., None] * 0.35
+                fpc.albedo = (fpc.albedo * (1 - al) + al * np.float32([0.85, 0.55, 0.3])).astype(np.float32)
+                b.add(fpc)
+    # parking ramp / latch near the platter edge (unlabelled plastic)
+    if stage in ("lid_off", "platter_out"):
+        ang = math.radians(rng.uniform(-30, 30))
+        rp_c = (pc[0] + (rp + 2 * s) * math.cos(ang), pc[1] + (rp + 2 * s) * math.sin(ang))
+        ramp = b.part("", "other", [_strip((rp_c[0] - 5 * s, rp_c[1]), (rp_c[0] + 4 * s, rp_c[1]), 7 * s, 5 * s)],
+                      platter_h + 1.5 * hs, "black_plastic")
+        b.add(ramp)
+    del small_type
+
+
+def _pcb_side(b, rng, L, Wd, s, hs, rim_h, pc, small_type, params) -> None:
+    """The drive upside down: the casting's bottom with the PCB and its screws."""
+    pcb_h = rim_h + rng.uniform(1.2, 2.5) * hs
+    mat = str(rng.choice(["solder_mask_green", "solder_mask_blue", "solder_mask_black"], p=[0.6, 0.2, 0.2]))
+    x0 = rng.uniform(8, 40) * s
+    poly = rect_mm(x0, 3.0 * s, L - 2.5 * s, Wd - 3.0 * s, chamfer=rng.uniform(1, 6) * s)
+    motor = circle_mm(pc, rng.uniform(13, 16) * s)
+    pcb = b.part("pcb", "component", [poly], pcb_h, mat, holes=[motor] if pc[0] > x0 + 10 else [])
+    # the motor's bottom
+    mot = b.part("spindle_hub", "component", [circle_mm(pc, 12 * s)], rim_h + 0.5 * hs, "machined_aluminium",
+                 center_mm=pc)
+    b.add(mot)
+    if pcb is None:
+        return
+    ppm = b.c.proj.px_per_mm(pcb_h * 1e-3)
+    h, w = pcb.height.shape
+    on = np.isfinite(pcb.height)
+    # traces: random Manhattan polylines slightly lighter than the mask, vias as dots
+    tr = np.zeros((h, w), np.uint8)
+    for _ in range(int(rng.integers(60, 160))):
+        p = rng.uniform(0, 1, 2) * [w, h]
+        pts = [p.copy()]
+        for _k in range(int(rng.integers(2, 6))):
+            d = rng.choice([[1, 0], [0, 1], [1, 1], [-1, 1], [-1, 0], [0, -1]]) * rng.uniform(5, 25) * ppm
+            p = p + d
+            pts.append(p.copy())
+        cv2.polylines(tr, [np.int32(np.array(pts) * 16)], False, 255, max(1, int(0.25 * ppm)), cv2.LINE_AA, 4)
+        cv2.circle(tr, tuple(int(v * 16) for v in pts[-1]), int(0.4 * ppm * 16), 255, -1, cv2.LINE_AA, 4)
+    a = (tr.astype(np.float32) / 255.0)[..., None]
+    pcb.albedo = (pcb.albedo * (1 + 0.35 * a) + 0.03 * a).astype(np.float32)
+    # silkscreen text and outlines
+    for _ in range(int(rng.integers(2, 6))):
+        bx, by = rng.uniform(x0 + 5, L - 30) if L - 30 > x0 + 5 else x0 + 5, rng.uniform(6, Wd - 14)
+        b.text(pcb, (bx, by, bx + rng.uniform(12, 30), by + rng.uniform(1.8, 3.5)), pcb_h, lines=1,
+               color=(0.85, 0.86, 0.82))
+    # chips (part of the pcb): epoxy blocks with text, gold-ish pins
+    for _ in range(int(rng.integers(3, 7))):
+        cw, ch = rng.uniform(5, 16) * s, rng.uniform(5, 16) * s
+        cx, cy = rng.uniform(x0 + 4, L - cw - 4), rng.uniform(5, Wd - ch - 5)
+        m = b.local_mask(pcb, [rect_mm(cx, cy, cx + cw, cy + ch, chamfer=0.3)], pcb_h) & on
+        pins = b.local_mask(pcb, [rect_mm(cx - 0.9, cy + 0.5, cx + cw + 0.9, cy + ch - 0.5)], pcb_h) & on & ~m
+        pcb.height[m] += np.float32(rng.uniform(0.8, 1.6) * 1e-3)
+        pcb.albedo[m] = np.float32([0.08, 0.08, 0.09]) * np.float32(rng.uniform(0.8, 1.3))
+        pcb.gloss[m] = 0.25
+        pcb.albedo[pins] = np.float32([0.75, 0.74, 0.7])
+        pcb.gloss[pins] = 0.8
+        b.text(pcb, (cx + 0.8, cy + 0.8, cx + cw - 0.8, cy + ch * 0.6), pcb_h + 1.0, lines=2,
+               color=(0.55, 0.55, 0.55))
+    # passives: tiny beige / black blocks
+    n_pass = int(rng.integers(40, 120))
+    for _ in range(n_pass):
+        px, py = rng.uniform(x0 + 2, L - 4), rng.uniform(4, Wd - 4)
+        ww, hh = (1.6, 0.8) if rng.random() < 0.5 else (0.8, 1.6)
+        m = b.local_mask(pcb, [rect_mm(px, py, px + ww * s, py + hh * s)], pcb_h) & on
+        pcb.height[m] += np.float32(0.5e-3)
+        pcb.albedo[m] = np.float32([0.55, 0.45, 0.3]) if rng.random() < 0.5 else np.float32([0.1, 0.1, 0.1])
+    # the interface connector at the short edge
+    con = rect_mm(L - 2.5 * s - 8 * s, 12 * s, L - 2.5 * s, Wd - 12 * s)
+    cm = b.local_mask(pcb, [con], pcb_h) & on
+    pcb.height[cm] += np.float32(5e-3 * hs)
+    pcb.albedo[cm] = np.float32([0.06, 0.06, 0.065])
+    pcb.gloss[cm] = 0.3
+    pcb.mirror[:] = np.minimum(pcb.mirror, 0.08)
+    # a label on the casting or the board
+    if rng.random() < 0.6:
+        lx, ly = x0 + rng.uniform(5, 20), rng.uniform(10, 30) * s
+        lw_, lh_ = rng.uniform(25, 45) * s, rng.uniform(15, 25) * s
+        lm = b.local_mask(pcb, [rect_mm(lx, ly, lx + lw_, ly + lh_)], pcb_h) & on
+        pcb.albedo[lm] = np.float32([0.93, 0.93, 0.91])
+        pcb.gloss[lm] = 0.1
+        b.text(pcb, (lx + 1, ly + 1, lx + lw_ - 1, ly + lh_ - 1), pcb_h, lines=3, barcode=True)
+    # artefacts printed on / cut into the board
+    for _ in range(int(rng.integers(1, 5))):
+        b.host_artefact(pcb, (rng.uniform(x0 + 5, L - 10), rng.uniform(6, Wd - 6)),
+                        str(rng.choice(["printed_circle", "empty_hole", "sticker"])), rng.uniform(2.0, 5.0), pcb_h)
+    st = small_type if rng.random() < 0.7 else _pick_types(rng, ["T6", "T8", "PH1"])
+    pts = [(x0 + 3.5 * s, 6.5 * s), (x0 + 3.5 * s, Wd - 6.5 * s), (L - 14 * s, 6.5 * s), (L - 14 * s, Wd - 6.5 * s)]
+    for _ in range(int(rng.integers(0, 3))):
+        pts.append((rng.uniform(x0 + 10, L - 20), rng.choice([6.5 * s, Wd - 6.5 * s])))
+    filled = [rng.random() < 0.85 for _ in pts]
+    for p, f in zip(pts, filled, strict=True):
+        if not f:
+            b.host_artefact(pcb, p, "empty_hole", 2.6, pcb_h)
+    i_pcb = b.add(pcb)
+    for _ in range(int(rng.integers(1, 5))):
+        b.raised_artefact(pcb, (rng.uniform(x0 + 6, L - 14), rng.uniform(8, Wd - 8)),
+                          str(rng.choice(["capacitor", "transistor", "capacitor"])), pcb_h)
+    # pcb screws at the board's corners and edges
+    for p, f in zip(pts, filled, strict=True):
+        if f:
+            b.screw(i_pcb, pcb, p, st, h_guess_mm=pcb_h, style="wafer" if rng.random() < 0.5 else None)
+    # rivets / screws on the casting outside the board
+    bay = b.c.layers[b.build.layers[0]]
+    for _ in range(int(rng.integers(0, 3))):
+        b.raised_artefact(bay, (rng.uniform(3, max(3.5, x0 - 3)), rng.uniform(8, Wd - 8)), "rivet", rim_h)
+    params["pcb_material"] = mat

@@ -1,0 +1,251 @@
+"""The renderer: determinism, consistency of image / depth / masks / cloud, truth, gaps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from reclaim.errors import InputError
+from reclaim.scene import Observation, Scene
+from reclaim.synth.hdd import HDD_CLASSES, HDD_STAGES
+from reclaim.synth.materials import background
+from reclaim.synth.render import render, render_scene
+from reclaim.synth.scene2d import NEG, Canvas, Layer, Projector, circle_mm, find_gaps, rect_mm
+from reclaim.synth.screwheads import HEAD_TYPE_NAMES
+
+SIZE = (460, 330)
+
+
+def _render(seed, **kw):
+    kw.setdefault("size", SIZE)
+    return render(np.random.default_rng(seed), **kw)
+
+
+@pytest.mark.parametrize("stage", HDD_STAGES)
+def test_same_seed_same_bytes(stage):
+    a = render_scene(np.random.default_rng(11), size=SIZE, stage=stage)
+    b = render_scene(np.random.default_rng(11), size=SIZE, stage=stage)
+    assert a[0].rgb.tobytes() == b[0].rgb.tobytes()
+    assert a[0].depth.tobytes() == b[0].depth.tobytes()
+    assert a[0].cloud.tobytes() == b[0].cloud.tobytes()
+    assert a[1].to_json() == b[1].to_json()
+    c = render_scene(np.random.default_rng(12), size=SIZE, stage=stage)
+    assert c[0].rgb.tobytes() != a[0].rgb.tobytes()
+
+
+def test_global_rng_untouched():
+    np.random.seed(5)  # noqa: NPY002 - the legacy global RNG is what must stay untouched
+    before = np.random.random()  # noqa: NPY002
+    np.random.seed(5)  # noqa: NPY002
+    render_scene(np.random.default_rng(0), size=SIZE)
+    assert np.random.random() == before  # noqa: NPY002
+
+
+def _reference_owner(canvas: Canvas) -> np.ndarray:
+    """Recompute the z-buffer from the layers alone: the highest key wins, ties go first."""
+    H, W = canvas.shape
+    best = np.zeros((H, W), np.float32)
+    owner = np.zeros((H, W), np.int32)
+    for i, lay in enumerate(canvas.layers[1:], start=1):
+        key = np.full((H, W), NEG, np.float32)
+        h, w = lay.height.shape
+        x0, y0 = lay.x0, lay.y0
+        xs0, ys0 = max(0, x0), max(0, y0)
+        xs1, ys1 = min(W, x0 + w), min(H, y0 + h)
+        if xs1 <= xs0 or ys1 <= ys0:
+            continue
+        key[ys0:ys1, xs0:xs1] = lay.key[ys0 - y0:ys1 - y0, xs0 - x0:xs1 - x0]
+        win = key > best
+        best[win] = key[win]
+        owner[win] = i
+    return owner
+
+
+@pytest.mark.parametrize("seed,stage", [(1, "lid_off"), (2, "lid_on"), (3, "pcb_up"), (4, "platter_out"),
+                                        (5, "arm_out"), (6, "empty_bay")])
+def test_masks_are_where_the_part_is_on_top(seed, stage):
+    r = _render(seed, stage=stage, sensor_noise=False)
+    ref = _reference_owner(r.canvas)
+    assert np.array_equal(ref, r.canvas.owner)
+    depth = r.observation.depth
+    zc = r.canvas.proj.camera_z_m
+    assert np.allclose(depth, zc - r.canvas.height, atol=1e-6)
+    seen = np.zeros(depth.shape, bool)
+    for c in r.truth.components:
+        expect = np.isin(ref, r.groups[c.id])
+        assert np.array_equal(c.mask, expect), c.id
+        assert not (seen & c.mask).any()  # instance masks never overlap
+        seen |= c.mask
+        # the depth under a part's mask is that part's own surface
+        heights = np.concatenate([
+            np.where(np.isfinite(lay.height), lay.height, np.nan)[
+                np.clip(np.nonzero(c.mask)[0] - lay.y0, 0, lay.height.shape[0] - 1),
+                np.clip(np.nonzero(c.mask)[1] - lay.x0, 0, lay.height.shape[1] - 1)][None]
+            for lay in (r.canvas.layers[i] for i in r.groups[c.id][:1])])
+        if len(r.groups[c.id]) == 1:
+            assert np.allclose(depth[c.mask], zc - heights[0], atol=1e-6)
+    assert {c.label for c in r.truth.components} <= set(HDD_CLASSES)
+
+
+def test_stages_show_their_parts():
+    labels = {st: {c.label for c in _render(20 + i, stage=st).truth.components}
+              for i, st in enumerate(HDD_STAGES)}
+    assert "lid" in labels["lid_on"] and "platter" not in labels["lid_on"]
+    assert {"platter", "platters_clamp", "rw_head", "magnet", "bay"} <= labels["lid_off"]
+    assert "spindle_hub" in labels["platter_out"] and "platter" not in labels["platter_out"]
+    assert "rw_head" not in labels["arm_out"] and "magnet" in labels["arm_out"]
+    assert "pcb" in labels["pcb_up"] and "magnet" not in labels["pcb_up"]
+    assert labels["empty_bay"] == {"bay"}
+
+
+@pytest.mark.parametrize("seed", [31, 32, 33, 34])
+def test_every_screw_lies_on_the_part_it_fastens(seed):
+    r = _render(seed, stage=["lid_on", "lid_off", "pcb_up", "platter_out"][seed % 4], sensor_noise=False)
+    comps = {c.id: c for c in r.truth.components}
+    screws = {s.id: s for s in r.truth.screws}
+    preds = [p for p in r.truth.predicates if p.name == "screw_fastens"]
+    assert preds, "the scene has fastened screws"
+    H, W = r.truth.image_size
+    yy, xx = np.mgrid[:H, :W] + 0.5
+    for p in preds:
+        s, part = screws[p.args[0]], comps[p.args[1]]
+        d = np.hypot(xx - s.center_xy[0], yy - s.center_xy[1])
+        ring = (d > 1.15 * s.radius_px + 1) & (d < 1.6 * s.radius_px + 2)
+        share = part.mask[ring].mean()
+        assert share > 0.5, (s.id, part.id, share)
+        # the head stands on the part: higher than the part's surface around it
+        assert s.world_xyz[2] >= part.height_m - 2e-3
+        assert s.head_type in HEAD_TYPE_NAMES
+
+
+def test_truth_and_observation_validate_and_round_trip():
+    obs, truth = render_scene(np.random.default_rng(3), size=SIZE, stage="lid_off")
+    assert isinstance(obs, Observation)
+    assert obs.rgb.shape == (SIZE[1], SIZE[0], 3) and obs.rgb.dtype == np.uint8
+    assert obs.depth.shape == (SIZE[1], SIZE[0]) and obs.depth.dtype == np.float32
+    assert obs.cloud.ndim == 2 and obs.cloud.shape[1] == 3 and obs.cloud.dtype == np.float64
+    assert obs.cloud_fields["rgb"].shape == (len(obs.cloud), 3)
+    assert obs.rig.cloud_frame in obs.rig.cameras and truth.frame == obs.rig.cloud_frame
+    back = Scene.from_json(truth.to_json())
+    assert back == truth
+    assert truth.image_size == (SIZE[1], SIZE[0])
+    kinds = truth.metadata["artefact_kinds"]
+    for s in truth.screws:
+        if s.label == "artefact":
+            assert s.head_type is None and s.id in kinds
+        else:
+            assert s.label == "screw" and s.head_type in HEAD_TYPE_NAMES and s.bit
+
+
+def test_cloud_is_the_depth_map_unprojected():
+    r = _render(8, stage="lid_off", sensor_noise=False)
+    obs = r.observation
+    cam = obs.rig.cameras["monocular"]
+    p = obs.cloud
+    u = p[:, 0] / p[:, 2] * cam.fx + cam.cx
+    v = p[:, 1] / p[:, 2] * cam.fy + cam.cy
+    j, i = np.floor(u).astype(int), np.floor(v).astype(int)
+    assert np.array_equal(i * obs.depth.shape[1] + j, r.cloud_pixels)
+    assert np.allclose(p[:, 2], obs.depth[i, j], atol=1e-9)
+    # world frame: z up from the table; the table is at z = 0
+    T = obs.rig.transforms[0].matrix
+    world = p @ T[:3, :3].T + T[:3, 3]
+    table = r.canvas.owner.ravel()[r.cloud_pixels] == 0
+    assert np.allclose(world[table, 2], 0.0, atol=1e-6)
+
+
+def test_sensor_noise_grows_with_distance_and_drops_mirrors():
+    clean = _render(9, stage="lid_off", sensor_noise=False)
+    noisy = _render(9, stage="lid_off", sensor_noise=True)
+    assert np.array_equal(clean.observation.rgb, noisy.observation.rgb)
+    dn, dc = noisy.observation.depth, clean.observation.depth
+    valid = dn > 0
+    mirror = noisy.canvas.mirror > 0.5
+    assert (~valid & mirror).sum() > 0 and (~valid & ~mirror).sum() == 0
+    err = np.abs(dn - dc)[valid & ~mirror]
+    assert 1e-5 < float(np.median(err)) < 2e-3
+
+
+def _slab_canvas(W=1200, H=900, z=0.6):
+    proj = Projector(fx=12.0 * 1000 * z, fy=12.0 * 1000 * z, cx=W / 2, cy=H / 2, camera_z_m=z, angle_rad=0.13,
+                     offset_mm=(3.0, -2.0), width=W, height=H)
+    alb, gl, mr = background(np.random.default_rng(0), H, W, kind="mat", px_per_mm=12.0)
+    return Canvas(proj, alb, gl, mr)
+
+
+def _slab(canvas, h_mm, pocket_poly, floor_mm):
+    r = canvas.raster([rect_mm(-40, -30, 40, 30)], h_mm * 1e-3)
+    x0, y0, m = r
+    hole = np.zeros(m.shape, np.uint8)
+    import cv2
+
+    pts = canvas.proj.to_px(pocket_poly, h_mm * 1e-3) - [x0 + 0.5, y0 + 0.5]
+    cv2.fillPoly(hole, [np.round(pts * 16).astype(np.int32)], 1, cv2.LINE_8, 4)
+    height = np.where(m, np.float32(h_mm * 1e-3), NEG)
+    height[hole.astype(bool) & m] = np.float32(floor_mm * 1e-3)
+    n = m.shape
+    lay = Layer("slab", "bay", "component", x0, y0, height.astype(np.float32), np.zeros((*n, 3), np.float32),
+                np.zeros(n, np.float32), np.zeros(n, np.float32))
+    canvas.add(lay)
+
+
+@pytest.mark.parametrize("shape", ["box", "cylinder"])
+def test_gap_volume_matches_the_analytic_volume(shape):
+    canvas = _slab_canvas()
+    top, floor = 25.0, 12.0
+    if shape == "box":
+        poly = rect_mm(-15, -10, 13, 9)
+        area_mm2 = 28 * 19
+    else:
+        poly = circle_mm((2.0, 1.0), 11.0, n=720)
+        area_mm2 = math.pi * 11.0 ** 2 * (720 / (2 * math.pi)) * math.sin(2 * math.pi / 720) / 2 * 2 / 1
+        area_mm2 = 0.5 * 720 * 11.0 ** 2 * math.sin(2 * math.pi / 720)  # the 720-gon's area
+    _slab(canvas, top, poly, floor)
+    gaps = find_gaps(canvas.height, canvas.proj, closing_mm=16.0, min_volume_cm3=0.0)
+    assert len(gaps) == 1
+    # the pocket's outline lies at the rim (depth z1); seen through the pinhole, the cavity is the
+    # frustum between z1 and z2 whose cross-section grows with the square of the depth
+    z1 = canvas.proj.camera_z_m - top * 1e-3
+    z2 = canvas.proj.camera_z_m - floor * 1e-3
+    a1 = area_mm2 * 1e-6
+    a2 = a1 * (z2 / z1) ** 2
+    d = z2 - z1
+    analytic = d / 3 * (a1 + a2 + math.sqrt(a1 * a2))
+    assert gaps[0].volume_m3 == pytest.approx(analytic, rel=0.01)
+    assert gaps[0].max_depth_m == pytest.approx((top - floor) * 1e-3, rel=1e-4)
+
+
+def test_gaps_in_a_rendered_scene_carry_their_points():
+    r = _render(1, stage="lid_off", sensor_noise=False)
+    assert len(r.truth.gaps) >= 1
+    cloud = r.observation.cloud
+    for g in r.truth.gaps:
+        assert 0.3 <= g.volume_cm3 <= 50
+        assert g.n_points == len(g.point_indices) > 0
+        pts = cloud[g.point_indices]
+        # gap points lie below the surface that closes over the gap
+        assert np.all(pts[:, 2] > g.surface_m - 0.02)
+        assert g.opening.shape[1] == 3 and len(g.opening) >= 3
+
+
+def test_bad_arguments_raise_input_error():
+    rng = np.random.default_rng(0)
+    with pytest.raises(InputError, match="family"):
+        render_scene(rng, "toaster", size=SIZE)
+    with pytest.raises(InputError, match="stage"):
+        render_scene(rng, size=SIZE, stage="lid_half_off")
+    with pytest.raises(InputError, match="size"):
+        render_scene(rng, size=(10, 10))
+    with pytest.raises(InputError, match="lighting"):
+        render_scene(rng, size=SIZE, lighting="disco")
+    with pytest.raises(InputError, match="rng"):
+        render_scene(0, size=SIZE)
+
+
+@pytest.mark.slow
+def test_full_resolution_scene():
+    obs, truth = render_scene(np.random.default_rng(0), size=(4608, 3288), stage="lid_off")
+    assert obs.rgb.shape == (3288, 4608, 3)
+    assert len(truth.screws) > 3
