@@ -64,17 +64,49 @@ def _scene_model(out: Path, seed: int) -> dict[str, Any]:
 
 
 def _synth(out: Path, seed: int) -> dict[str, Any]:
+    """Render a drive (lid off) with its truth; draw the truth over it."""
     import numpy as np
 
+    from .io._atomic import atomic_write
     from .io.images import write_image
-    from .synth.render import render_scene  # noqa: F401  (issue 3)
-    from .synth.render import render_scene as rs
+    from .relations import derive
+    from .synth.render import render_scene
+    from .viz import draw_overlay
 
-    obs, truth = rs(np.random.default_rng(seed), "hdd")
+    obs, truth = render_scene(np.random.default_rng(seed), "hdd", size=(1382, 986), stage="lid_off")
+    truth = derive(truth.replace(predicates=[]))
     write_image(out / "synth_rgb.png", obs.rgb)
-    (out / "synth_truth.json").write_text(truth.to_json(indent=1))
-    return {"text": f"rendered a drive: {len(truth.components)} parts, {len(truth.screws)} screws",
+    write_image(out / "synth_truth_overlay.png", draw_overlay(obs.rgb, truth))
+    atomic_write(out / "synth_truth.json", truth.to_json())
+    _DEMO_CACHE["obs"], _DEMO_CACHE["truth"] = obs, truth
+    return {"text": f"rendered a 3.5in drive: {len(truth.components)} parts, {len(truth.screws)} screws, "
+            f"{len(truth.gaps)} gaps -> synth_rgb.png, synth_truth_overlay.png",
             "components": len(truth.components), "screws": len(truth.screws)}
+
+
+def _analyze(out: Path, seed: int) -> dict[str, Any]:
+    """The StateEstimator on the rendered look: every block this install has."""
+    from .io._atomic import atomic_write
+    from .io.images import write_image
+    from .pipeline import StateEstimator
+    from .viz import draw_overlay
+
+    obs = _DEMO_CACHE.get("obs")
+    if obs is None:
+        return {"text": "no rendered scene to analyse"}
+    est = StateEstimator()
+    report = est.analyze(obs)
+    atomic_write(out / "scene.json", report.to_json(indent=1))
+    atomic_write(out / "report.txt", report.to_text() + "\n")
+    write_image(out / "overlay.png", draw_overlay(obs.rgb, report.scene, gap_outlines_px=est.last_gap_outlines))
+    s = report.scene
+    skipped = [w.split(":")[0] for w in report.warnings if "not available" in w]
+    return {"text": f"{len(s.gaps)} gaps, {len(s.predicates)} predicates, {len(s.affordances)} affordances in "
+            f"{report.timings.get('total', 0):.2f} s (not yet built: {', '.join(skipped) or 'none'})"
+            " -> scene.json, overlay.png, report.txt", "gaps": len(s.gaps)}
+
+
+_DEMO_CACHE: dict[str, Any] = {}
 
 
 def _gaps(out: Path, seed: int) -> dict[str, Any]:
@@ -112,6 +144,7 @@ def _lcd(out: Path, seed: int) -> dict[str, Any]:
 _STEPS: list[tuple[str, Callable[[Path, int], dict[str, Any]]]] = [
     ("scene model", _scene_model),
     ("synthetic scene", _synth),
+    ("analyze", _analyze),
     ("gaps", _gaps),
     ("lcd", _lcd),
 ]

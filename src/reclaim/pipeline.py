@@ -82,6 +82,8 @@ class StateEstimator:
         self.image_blocks: list[_Block] = []
         self._build()
         self.book = Bookkeeper(self.config.bookkeeping, path=session_path, session=session)
+        #: the gap openings of the last analysis projected into its image (for overlays)
+        self.last_gap_outlines: dict[str, np.ndarray] = {}
 
     # -- construction -----------------------------------------------------------------------
     def _build(self) -> None:
@@ -170,6 +172,7 @@ class StateEstimator:
 
         t0 = time.perf_counter()
         scene, gap_outlines = _to_world(scene, img_obs, cloud_obs, warnings)
+        self.last_gap_outlines = gap_outlines
         timings["world"] = time.perf_counter() - t0
 
         if self.config.relations.enabled:
