@@ -713,6 +713,13 @@ class Observation:
 # scene and report
 # ------------------------------------------------------------------------------------------
 
+def _loads(text: str | bytes, where: str) -> Any:
+    try:
+        return json.loads(text)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{where}: not valid JSON ({exc})") from exc
+
+
 _LISTS: dict[str, type[Entity]] = {
     "components": Component,
     "screws": Screw,
@@ -832,11 +839,7 @@ class Scene:
 
     @classmethod
     def from_json(cls, text: str | bytes, *, where: str = "scene") -> Scene:
-        try:
-            data = json.loads(text)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"{where}: not valid JSON ({exc})") from exc
-        return cls.from_dict(data, where=where)
+        return cls.from_dict(_loads(text, where), where=where)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Scene):
@@ -907,11 +910,7 @@ class SceneReport:
 
     @classmethod
     def from_json(cls, text: str | bytes, *, where: str = "report") -> SceneReport:
-        try:
-            data = json.loads(text)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"{where}: not valid JSON ({exc})") from exc
-        return cls.from_dict(data, where=where)
+        return cls.from_dict(_loads(text, where), where=where)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, SceneReport):
