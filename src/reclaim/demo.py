@@ -110,18 +110,22 @@ _DEMO_CACHE: dict[str, Any] = {}
 
 
 def _gaps(out: Path, seed: int) -> dict[str, Any]:
-    import numpy as np
-
+    """Gaps in a synthetic drive cloud (640x480 stereo-like sensor at 0.35 m), scored on its truth."""
+    from .eval.gaps import AnnotatedCloud, evaluate_gaps
     from .gaps import GapDetector
-    from .synth.clouds import render_gap_cloud
+    from .io._atomic import atomic_write
+    from .synth.clouds import make_drive_cloud
 
-    sample = render_gap_cloud(np.random.default_rng(seed))
-    result = GapDetector().detect(sample.points)
-    gaps = [g.to_dict() for g in result.gaps]
-    (out / "gaps.json").write_text(json.dumps(gaps))
+    sample = make_drive_cloud(seed)
+    det = GapDetector()
+    result = det.detect(sample.points)
+    atomic_write(out / "gaps.json", json.dumps([g.to_dict() for g in result.gaps]))
+    sample.write_pcd(out / "gaps_cloud.pcd")
+    ev = evaluate_gaps([AnnotatedCloud.from_synthetic(sample)], detector=det)
     vols = ", ".join(f"{g.volume_cm3:.2f}" for g in result.gaps)
-    return {"text": f"{len(result.gaps)} gaps in {len(sample.points)} points (cm3: {vols})",
-            "gaps": len(result.gaps)}
+    return {"text": f"{len(result.gaps)} gaps in {len(sample.points)} points in {result.timings.get('total', 0):.2f} s (first call: imports)"
+            f" (cm3: {vols}); recall {ev.detection_rate:.2f}, precision {ev.precision:.2f}, median volume error"
+            f" {ev.volume_error['median'] or 0:.1%} -> gaps.json, gaps_cloud.pcd", "gaps": len(result.gaps)}
 
 
 def _lcd(out: Path, seed: int) -> dict[str, Any]:

@@ -23,6 +23,7 @@ _WHERE = {
     "SampleWriter": "writer", "CATEGORIES": "writer", "CROP_CLASSES": "writer",
     "HEAD_TYPES": "screwheads", "HEAD_TYPE_NAMES": "screwheads", "HeadType": "screwheads",
     "ARTEFACT_KINDS": "screwheads", "HDD_CLASSES": "hdd", "HDD_STAGES": "hdd",
+    "make_drive_cloud": "clouds", "SyntheticCloud": "clouds",
 }
 
 __all__ = sorted(_WHERE)

@@ -534,8 +534,9 @@ def make_drive_cloud(
         seed: an int seed or a ``np.random.Generator``.
         variant: ``"open"`` (gaps), ``"closed"`` (lid on), ``"emptied"`` (emptied bay) or
             ``"backside"`` (upside down).
-        width, height: sensor size in pixels (640 x 480); use e.g. 320 x 240 with ``fx=500``
-            for the same view at half the density.
+        width: sensor width in pixels (640); e.g. 320 with ``height=240, fx=500`` for the same
+            view at half the density.
+        height: sensor height in pixels (480).
         fx: focal length in pixels (fx = fy; principal point at the centre).
         distance_m: camera distance above the device surface (m).
         surface_height_m: height of the device surface above the table (m).

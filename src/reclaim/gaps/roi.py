@@ -1,0 +1,259 @@
+"""Stage 1: the passthrough region of interest, by hand or from the device footprint.
+
+The depth axis convention: ``depth_axis`` names the cloud axis along which depth grows
+(``"z"`` for a camera's optical frame, z forward; ``"-z"`` for a frame with z up from the
+table). The other two axes span the *plane* (``a``, ``b``) in which footprints, openings and
+rasters live; :func:`axis_spec` gives the indices.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["AxisSpec", "axis_spec", "RegionOfInterest", "passthrough", "auto_roi", "select_roi"]
+
+
+@dataclass(frozen=True)
+class AxisSpec:
+    """Which cloud axis is depth and with which sign; the two plane axes."""
+
+    index: int
+    sign: float
+    plane: tuple[int, int]
+
+    def depth(self, points: np.ndarray) -> np.ndarray:
+        """Depth of each point (grows away from the sensor / into the device)."""
+        return self.sign * points[:, self.index]
+
+    def to_local(self, points: np.ndarray) -> np.ndarray:
+        """(N, 3) -> (N, 3) local coordinates (a, b, depth)."""
+        return np.column_stack([points[:, self.plane[0]], points[:, self.plane[1]], self.depth(points)])
+
+    def from_local(self, local: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`to_local`."""
+        local = np.asarray(local, dtype=np.float64).reshape(-1, 3)
+        out = np.empty_like(local)
+        out[:, self.plane[0]] = local[:, 0]
+        out[:, self.plane[1]] = local[:, 1]
+        out[:, self.index] = self.sign * local[:, 2]
+        return out
+
+
+def axis_spec(depth_axis: str) -> AxisSpec:
+    """Parse ``"x" | "y" | "z" | "-x" | "-y" | "-z"``."""
+    name = depth_axis.strip().lower()
+    sign = -1.0 if name.startswith("-") else 1.0
+    key = name.lstrip("+-")
+    if key not in ("x", "y", "z"):
+        raise InputError(f"depth_axis: expected one of x, y, z, -x, -y, -z, found {depth_axis!r}")
+    idx = "xyz".index(key)
+    plane = tuple(i for i in range(3) if i != idx)
+    return AxisSpec(idx, sign, (plane[0], plane[1]))
+
+
+@dataclass(frozen=True, eq=False)
+class RegionOfInterest:
+    """The points kept by the passthrough and what is known about the footprint.
+
+    Attributes:
+        mask: (N,) bool, points inside the region.
+        limits: [x0, x1, y0, y1, z0, z1] in the cloud frame (m); infinite where open.
+        border_distance: (N,) float distance (m) of each point from the edge of the footprint
+            in the plane (0 outside); the rim band near the edge gives the surface level.
+        automatic: whether the footprint was found automatically.
+        table_depth: depth of the table when one was found, else None.
+        warnings: what went wrong or was assumed.
+    """
+
+    mask: np.ndarray
+    limits: list[float]
+    border_distance: np.ndarray
+    automatic: bool
+    table_depth: float | None = None
+    warnings: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def n_inside(self) -> int:
+        return int(np.count_nonzero(self.mask))
+
+
+def passthrough(points: np.ndarray, limits: list[float] | tuple[float, ...] | np.ndarray) -> np.ndarray:
+    """Boolean mask of points with ``lo <= coordinate <= hi`` on every axis.
+
+    Args:
+        points: (N, 3) float points (m).
+        limits: [x0, x1, y0, y1, z0, z1] (m); use ``-inf`` / ``inf`` for an open side.
+
+    Returns:
+        (N,) bool mask.
+    """
+    lim = np.asarray(limits, dtype=np.float64).ravel()
+    if lim.shape != (6,) or np.isnan(lim).any():
+        raise InputError(f"roi: expected 6 numbers [x0, x1, y0, y1, z0, z1], found {np.asarray(limits).tolist()}")
+    lo, hi = lim[0::2], lim[1::2]
+    if (lo > hi).any():
+        raise InputError(f"roi: every lower limit must be <= its upper limit, found {lim.tolist()}")
+    return np.all((points >= lo) & (points <= hi), axis=1)
+
+
+class _Grid:
+    """A 2-D cell grid over the plane coordinates of a set of points."""
+
+    def __init__(self, ab: np.ndarray, cell: float, pad: int = 1):
+        self.cell = cell
+        self.origin = ab.min(axis=0) - pad * cell
+        ij = np.floor((ab - self.origin) / cell).astype(np.int64)
+        self.shape = (int(ij[:, 1].max()) + pad + 1, int(ij[:, 0].max()) + pad + 1)
+        self.flat = ij[:, 1] * self.shape[1] + ij[:, 0]
+
+    def lookup(self, ab: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ij = np.floor((ab - self.origin) / self.cell).astype(np.int64)
+        ok = (ij[:, 0] >= 0) & (ij[:, 0] < self.shape[1]) & (ij[:, 1] >= 0) & (ij[:, 1] < self.shape[0])
+        return np.where(ok, ij[:, 1] * self.shape[1] + ij[:, 0], 0), ok
+
+
+def _border_distance(ab: np.ndarray, inside: np.ndarray, cell: float) -> np.ndarray:
+    """Distance of each inside point to the edge of the filled footprint of the inside points."""
+    from scipy.ndimage import binary_closing, binary_fill_holes, distance_transform_edt
+
+    out = np.zeros(len(ab))
+    if not inside.any():
+        return out
+    g = _Grid(ab[inside], cell, pad=2)
+    occ = np.bincount(g.flat, minlength=g.shape[0] * g.shape[1]).reshape(g.shape) > 0
+    foot = binary_fill_holes(binary_closing(occ, iterations=1) | occ)
+    edt = distance_transform_edt(foot) * cell
+    out[inside] = edt.ravel()[g.flat]
+    return out
+
+
+def auto_roi(points: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002,
+             margin_m: float = 0.002, min_height_m: float = 0.008) -> RegionOfInterest:
+    """Find the device footprint: the largest region standing above the table.
+
+    Per 2 mm cell of the plane the mean depth is taken; Otsu's threshold on the cell depths
+    splits device from table. The table is accepted when it lies at least ``min_height_m``
+    deeper than the device and most of it touches the border of the view; the device is the
+    largest connected region above it, with its holes filled (gaps, dropouts, an emptied bay
+    are inside the footprint) and shrunk by ``margin_m`` (the side walls and mixed pixels at
+    the device edge stay out). Points at the table's depth are left out.
+
+    Args:
+        points: (N, 3) finite points (m).
+        depth_axis: see :func:`axis_spec`.
+        cell_m: cell size of the footprint grid (m).
+        margin_m: erosion of the footprint (m).
+        min_height_m: least height of the device above the table (m).
+
+    Returns:
+        The region; where no table is seen (the cloud shows the device only) all points.
+    """
+    from scipy.ndimage import binary_dilation, binary_erosion, binary_fill_holes, label
+    from skimage.filters import threshold_otsu
+
+    ax = axis_spec(depth_axis)
+    n = len(points)
+    everything = RegionOfInterest(mask=np.ones(n, dtype=bool), limits=[-math.inf, math.inf] * 3,
+                                  border_distance=np.zeros(n), automatic=True)
+    if n < 10:
+        return everything
+    ab = points[:, list(ax.plane)]
+    d = ax.depth(points)
+    g = _Grid(ab, cell_m, pad=1)
+    size = g.shape[0] * g.shape[1]
+    cnt = np.bincount(g.flat, minlength=size)
+    dsum = np.bincount(g.flat, weights=d, minlength=size)
+    occ = cnt > 0
+    cell_depth = np.full(size, np.nan)
+    cell_depth[occ] = dsum[occ] / cnt[occ]
+    vals = cell_depth[occ]
+    warnings: list[str] = []
+    table = None
+    if len(vals) >= 8 and np.ptp(vals) > 1e-6:
+        t = float(threshold_otsu(vals, nbins=256))
+        deep = occ & (cell_depth > t)
+        shallow = occ & ~deep
+        if deep.any() and shallow.any():
+            sep = float(np.median(cell_depth[deep]) - np.median(cell_depth[shallow]))
+            lab, nlab = label(deep.reshape(g.shape), structure=np.ones((3, 3)))
+            # the edge of the view: cells of the well-sampled region next to its outside
+            dense = (cnt >= max(2.0, 0.25 * float(np.median(cnt[occ])))).reshape(g.shape)
+            region = binary_fill_holes(dense)
+            edge = region & binary_dilation(~region)
+            border = np.unique(lab[edge])
+            border = border[border > 0]
+            on_border = np.isin(lab, border).sum() / max(int(deep.sum()), 1)
+            if sep >= min_height_m and on_border >= 0.5:
+                table = float(np.median(cell_depth[deep]))
+    if table is None:
+        out = everything
+        bd = _border_distance(ab, out.mask, cell_m)
+        return RegionOfInterest(mask=out.mask, limits=out.limits, border_distance=bd, automatic=True,
+                                warnings=("automatic ROI: no table below the device; using the whole cloud",))
+    dev = (occ & (cell_depth < table - min_height_m / 2)).reshape(g.shape)
+    lab, nlab = label(dev, structure=np.ones((3, 3)))
+    if nlab == 0:
+        return RegionOfInterest(mask=np.zeros(n, dtype=bool), limits=[-math.inf, math.inf] * 3,
+                                border_distance=np.zeros(n), automatic=True, table_depth=table,
+                                warnings=("automatic ROI: nothing stands above the table",))
+    sizes = np.bincount(lab.ravel())
+    sizes[0] = 0
+    foot = binary_fill_holes(lab == int(np.argmax(sizes)))
+    it = int(math.ceil(margin_m / cell_m))
+    if it > 0:
+        foot = binary_erosion(foot, iterations=it)
+    if not foot.any():
+        warnings.append("automatic ROI: the device footprint vanished after the margin")
+    in_foot = foot.ravel()[g.flat]
+    d_hi = table - min_height_m / 2
+    mask = in_foot & (d < d_hi)
+    rows, cols = np.nonzero(foot)
+    if len(rows):
+        a0, a1 = g.origin[0] + cols.min() * cell_m, g.origin[0] + (cols.max() + 1) * cell_m
+        b0, b1 = g.origin[1] + rows.min() * cell_m, g.origin[1] + (rows.max() + 1) * cell_m
+    else:
+        a0 = a1 = b0 = b1 = 0.0
+    lim = [0.0] * 6
+    lim[2 * ax.plane[0]], lim[2 * ax.plane[0] + 1] = float(a0), float(a1)
+    lim[2 * ax.plane[1]], lim[2 * ax.plane[1] + 1] = float(b0), float(b1)
+    lo_d = float(d[mask].min()) if mask.any() else -math.inf
+    z0, z1 = sorted((ax.sign * lo_d, ax.sign * d_hi))
+    lim[2 * ax.index], lim[2 * ax.index + 1] = z0, z1
+    from scipy.ndimage import distance_transform_edt
+
+    edt = distance_transform_edt(foot) * cell_m
+    bd = np.where(mask, edt.ravel()[g.flat], 0.0)
+    return RegionOfInterest(mask=mask, limits=lim, border_distance=bd, automatic=True, table_depth=table,
+                            warnings=tuple(warnings))
+
+
+def select_roi(points: np.ndarray, *, roi: list[float] | None = None, auto: bool = True,
+               depth_axis: str = "z", margin_m: float = 0.002, cell_m: float = 0.002) -> RegionOfInterest:
+    """The region of interest: ``roi`` limits if given, else the automatic footprint or all.
+
+    Args:
+        points: (N, 3) finite points (m).
+        roi: [x0, x1, y0, y1, z0, z1] (m) or None.
+        auto: find the footprint automatically when ``roi`` is None.
+        depth_axis: see :func:`axis_spec`.
+        margin_m: footprint erosion for the automatic ROI (m).
+        cell_m: footprint grid cell (m).
+    """
+    ax = axis_spec(depth_axis)
+    if roi is not None:
+        mask = passthrough(points, roi)
+        ab = points[:, list(ax.plane)]
+        return RegionOfInterest(mask=mask, limits=[float(v) for v in roi],
+                                border_distance=_border_distance(ab, mask, cell_m), automatic=False)
+    if auto:
+        return auto_roi(points, depth_axis=depth_axis, cell_m=cell_m, margin_m=margin_m)
+    n = len(points)
+    mask = np.ones(n, dtype=bool)
+    return RegionOfInterest(mask=mask, limits=[-math.inf, math.inf] * 3,
+                            border_distance=_border_distance(points[:, list(ax.plane)], mask, cell_m),
+                            automatic=False)

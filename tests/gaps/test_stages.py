@@ -1,0 +1,155 @@
+"""The stages on their own, against inputs whose answer is known exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reclaim.errors import InputError
+from reclaim.gaps.cluster import cluster_points
+from reclaim.gaps.denoise import statistical_outlier_mask, voxel_downsample
+from reclaim.gaps.roi import auto_roi, axis_spec, passthrough
+from reclaim.gaps.threshold import depth_threshold, fit_surface
+from reclaim.gaps.volume import corrected_hull, integrated_volume, lever_affordance
+
+from .helpers import half_cloud
+
+
+def test_axis_spec_round_trip():
+    rng = np.random.default_rng(0)
+    p = rng.normal(size=(50, 3))
+    for name in ("x", "y", "z", "-x", "-y", "-z"):
+        ax = axis_spec(name)
+        np.testing.assert_allclose(ax.from_local(ax.to_local(p)), p)
+        assert np.allclose(ax.depth(p), (-1 if name.startswith("-") else 1) * p[:, "xyz".index(name[-1])])
+    with pytest.raises(InputError, match="depth_axis"):
+        axis_spec("w")
+
+
+def test_passthrough_limits():
+    p = np.array([[0, 0, 0], [1, 1, 1], [0.5, 0.5, 2.0]])
+    assert passthrough(p, [0, 1, 0, 1, 0, 1]).tolist() == [True, True, False]
+    assert passthrough(p, [-np.inf, np.inf] * 3).all()
+    with pytest.raises(InputError, match="6 numbers"):
+        passthrough(p, [0, 1])
+    with pytest.raises(InputError, match="lower limit"):
+        passthrough(p, [1, 0, 0, 1, 0, 1])
+
+
+def test_auto_roi_finds_the_rotated_device_and_leaves_the_table_out():
+    sc = half_cloud(7301)
+    roi = auto_roi(sc.points, depth_axis="z")
+    assert roi.table_depth == pytest.approx(sc.table_level_m, abs=1e-3)
+    inside = sc.points[roi.mask]
+    assert inside[:, 2].max() < sc.table_level_m - 0.004  # no table point
+    # every gap point is inside, and the device surface fills most of the region
+    assert roi.mask[sc.labels > 0].mean() > 0.99
+    assert np.mean(np.abs(inside[:, 2] - sc.surface_level_m) < 0.002) > 0.7
+    assert 0.14 < roi.limits[1] - roi.limits[0] < 0.17
+    # a cloud of the device alone: no table, everything kept
+    alone = auto_roi(inside)
+    assert alone.mask.all() and alone.table_depth is None and alone.warnings
+
+
+def test_voxel_downsample_centroids_and_inverse():
+    rng = np.random.default_rng(1)
+    p = rng.uniform(0, 0.01, (5000, 3))
+    vg = voxel_downsample(p, 0.002)
+    assert vg.counts.sum() == len(p) and len(vg.centroids) <= 125
+    for v in rng.choice(len(vg.centroids), 10, replace=False):
+        np.testing.assert_allclose(vg.centroids[v], p[vg.inverse == v].mean(axis=0))
+    with pytest.raises(InputError, match="positive"):
+        voxel_downsample(p, 0.0)
+
+
+def test_sor_drops_isolated_points_only():
+    rng = np.random.default_rng(2)
+    plane = np.column_stack([rng.uniform(0, 0.05, (3000, 2)), rng.normal(0, 1e-4, 3000)])
+    out = np.column_stack([rng.uniform(0, 0.05, (30, 2)), rng.uniform(0.005, 0.03, 30)])
+    res = statistical_outlier_mask(np.vstack([plane, out]), k=20, alpha=2.0)
+    assert not res.keep[3000:].any()
+    assert res.keep[:3000].mean() > 0.97
+    assert res.k == 20
+
+
+def test_surface_plane_recovers_a_tilt():
+    rng = np.random.default_rng(3)
+    ab = rng.uniform(-0.07, 0.07, (5000, 2))
+    d = 0.35 + 0.02 * ab[:, 0] - 0.01 * ab[:, 1] + rng.normal(0, 3e-4, 5000)
+    d[:300] += 0.01  # a pocket in the band
+    pl = fit_surface(ab, d)
+    assert pl.slope_a == pytest.approx(0.02, abs=1e-3) and pl.slope_b == pytest.approx(-0.01, abs=1e-3)
+    assert pl.level + pl.tilt(0.0, 0.0) == pytest.approx(0.35, abs=1e-4)
+    assert pl.noise == pytest.approx(3e-4, rel=0.2)
+    assert fit_surface(ab, d, level=False).slope_a == 0.0
+
+
+def test_threshold_methods_split_two_modes_and_refuse_one():
+    rng = np.random.default_rng(4)
+    two = np.concatenate([rng.normal(0.35, 3e-4, 20000), rng.normal(0.357, 5e-4, 2000)])
+    for m in ("otsu", "minimum", "li", "yen"):
+        t = depth_threshold(two, method=m, surface_hint=0.35)
+        assert t.bimodal, (m, t.reason)
+        assert 0.351 <= t.value < 0.3565, m
+        assert t.surface == pytest.approx(0.35, abs=1e-4)
+        assert t.gap_depth == pytest.approx(0.007, abs=5e-4)
+    one = rng.normal(0.35, 3e-4, 20000)
+    for m in ("otsu", "li", "yen", "minimum"):
+        assert not depth_threshold(one, method=m, surface_hint=0.35).bimodal, m
+    fixed = depth_threshold(two, method=0.353, surface_hint=0.35)
+    assert fixed.value == 0.353 and fixed.method == "fixed" and fixed.n_gap == np.sum(two > 0.353)
+    with pytest.raises(InputError, match="threshold"):
+        depth_threshold(two, method="median")
+    assert not depth_threshold(np.zeros(0)).bimodal
+
+
+def test_clusterings_separate_two_blobs_and_mark_noise():
+    rng = np.random.default_rng(5)
+    a = rng.normal([0, 0, 0], 0.001, (300, 3))
+    b = rng.normal([0.05, 0, 0], 0.001, (300, 3))
+    noise = np.array([[0.5, 0.5, 0.5]])
+    pts = np.vstack([a, b, noise])
+    for method in ("dbscan", "hdbscan", "kmeans"):
+        lab = cluster_points(pts[:-1] if method == "kmeans" else pts, method=method, eps=0.005,
+                             min_samples=5, min_cluster_size=15, k=2)
+        assert len(set(lab[:300])) == 1 and len(set(lab[300:600])) == 1 and lab[0] != lab[300], method
+        if method != "kmeans":
+            assert lab[-1] == -1
+    assert cluster_points(np.zeros((0, 3))).shape == (0,)
+    with pytest.raises(InputError, match="clustering"):
+        cluster_points(pts, method="spectral")
+
+
+def test_corrected_hull_is_exact_on_a_box_and_skips_degenerate_clusters():
+    rng = np.random.default_rng(6)
+    ab = rng.uniform(0, 0.02, (3000, 2)) * [1.0, 0.5]
+    ab[:4] = [[0, 0], [0.02, 0], [0, 0.01], [0.02, 0.01]]  # the corners of a 20 x 10 mm opening
+    floor = np.column_stack([ab[:, 0], ab[:, 1], np.full(len(ab), 0.004)])
+    h = corrected_hull(floor, surface=0.0)  # a flat cluster: the correction makes it a prism
+    assert h.ok and h.volume_m3 == pytest.approx(0.02 * 0.01 * 0.004, rel=1e-9)
+    assert len(h.faces) and h.faces.max() < len(h.vertices)
+    assert "fewer than 4" in corrected_hull(floor[:3], surface=0.0).reason
+    line = np.column_stack([np.linspace(0, 0.01, 20), np.zeros(20), np.full(20, 0.003)])
+    assert "collinear" in corrected_hull(line, surface=0.0).reason
+    at_surface = floor.copy()
+    at_surface[:, 2] = 0.0
+    assert "flat" in corrected_hull(at_surface, surface=0.0).reason
+
+
+def test_integrated_volume_of_a_well_leaves_the_hub_out_and_fills_holes():
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(-0.02, 0.02, (60000, 2))
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    well = (r <= 0.012) & (r > 0.005)
+    hole = well & (np.hypot(pts[:, 0] - 0.008, pts[:, 1]) < 0.002)  # a dropout patch in the well
+    gap_ab = pts[well & ~hole]
+    other = pts[~well]
+    h = np.full(len(gap_ab), 0.004) + rng.normal(0, 1e-4, len(gap_ab))
+    iv = integrated_volume(gap_ab, h, other, cell=0.0005)
+    exact = np.pi * (0.012**2 - 0.005**2) * 0.004
+    assert iv.volume_m3 == pytest.approx(exact, rel=0.03)
+    assert iv.observed_fraction < 1.0  # the hole was filled
+    lever = lever_affordance(iv, surface=0.0)
+    assert lever.width_m == pytest.approx(0.007, abs=0.0015)  # the ring is 7 mm wide
+    assert np.linalg.norm(lever.direction) == pytest.approx(1.0) and lever.direction[2] > 0
+    assert 0.004 < np.hypot(*lever.at[:2]) < 0.0135  # on the rim of the ring
