@@ -123,9 +123,12 @@ def _gaps(out: Path, seed: int) -> dict[str, Any]:
     sample.write_pcd(out / "gaps_cloud.pcd")
     ev = evaluate_gaps([AnnotatedCloud.from_synthetic(sample)], detector=det)
     vols = ", ".join(f"{g.volume_cm3:.2f}" for g in result.gaps)
-    return {"text": f"{len(result.gaps)} gaps in {len(sample.points)} points in {result.timings.get('total', 0):.2f} s (first call: imports)"
-            f" (cm3: {vols}); recall {ev.detection_rate:.2f}, precision {ev.precision:.2f}, median volume error"
-            f" {ev.volume_error['median'] or 0:.1%} -> gaps.json, gaps_cloud.pcd", "gaps": len(result.gaps)}
+    total = result.timings.get("total", 0.0)
+    vols = vols or "none"
+    return {"text": f"{len(result.gaps)} gaps in {len(sample.points)} points in {total:.2f} s (cm3: {vols});"
+            f" recall {ev.detection_rate:.2f}, precision {ev.precision:.2f},"
+            f" median volume error {ev.volume_error['median'] or 0:.1%} -> gaps.json, gaps_cloud.pcd",
+            "gaps": len(result.gaps)}
 
 
 def _lcd(out: Path, seed: int) -> dict[str, Any]:
