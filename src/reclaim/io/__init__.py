@@ -10,8 +10,7 @@ Names are loaded lazily, so ``import reclaim.io`` costs nothing until a reader i
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from .._lazy import attach
 
 _WHERE = {
     "read_image": "images", "read_depth": "images", "write_image": "images", "describe_image": "images",
@@ -30,15 +29,4 @@ _WHERE = {
     "atomic_write": "_atomic", "atomic_path": "_atomic",
 }
 
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str) -> Any:
-    mod = _WHERE.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'reclaim.io' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{mod}"), name)
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__, __all__ = attach(__name__, _WHERE)

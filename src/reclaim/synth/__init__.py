@@ -14,8 +14,7 @@ Names are loaded lazily, so ``import reclaim.synth`` stays light.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from .._lazy import attach
 
 _WHERE = {
     "render_scene": "render", "render": "render", "Rendered": "render", "FAMILIES": "render",
@@ -26,15 +25,4 @@ _WHERE = {
     "make_drive_cloud": "clouds", "SyntheticCloud": "clouds",
 }
 
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str) -> Any:
-    mod = _WHERE.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'reclaim.synth' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{mod}"), name)
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__, __all__ = attach(__name__, _WHERE)
