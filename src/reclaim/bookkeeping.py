@@ -84,9 +84,11 @@ def _match(prev: Entities, cur: Entities, cfg: BookkeepingConfig) -> list[tuple[
             d_px = float(np.linalg.norm(ca - cb)) if ca is not None and cb is not None else np.inf
             d_m = float(np.linalg.norm(wa - wb)) if wa is not None and wb is not None else None
             iou = _iou(getattr(a, "mask", None), getattr(b, "mask", None)) if a.kind == "component" else 0.0
-            if iou < cfg.match_iou and not d_px <= cfg.max_match_px:
+            near_m = d_m is not None and d_m <= cfg.max_match_m
+            if iou < cfg.match_iou and not (d_px <= cfg.max_match_px or near_m):
                 continue
-            cost[i, j] = (1.0 - iou) + d_px / max(cfg.max_match_px, 1e-9)
+            dist = d_px / max(cfg.max_match_px, 1e-9) if np.isfinite(d_px) else d_m / max(cfg.max_match_m, 1e-9)
+            cost[i, j] = (1.0 - iou) + dist
             info[(i, j)] = {"distance_px": d_px, "iou": iou, **({"distance_m": d_m} if d_m is not None else {})}
     rows, cols = linear_sum_assignment(cost)
     return [(int(i), int(j), info[(i, j)]) for i, j in zip(rows, cols, strict=True) if cost[i, j] < big]

@@ -251,6 +251,7 @@ class BookkeepingConfig(BlockConfig):
     match_iou: float = Field(0.3, ge=0, le=1, description="minimum mask IoU to match a part between looks")
     window_s: float = Field(300.0, ge=0, description="compare with the previous look if taken within this (s); else new primary frame")
     max_match_px: float = Field(80.0, ge=0, description="entities further apart than this are never the same one (px)")
+    max_match_m: float = Field(0.03, ge=0, description="the same in metres, for entities with 3-D centres only (gaps)")
 
 
 class RelationsConfig(BlockConfig):
