@@ -14,15 +14,15 @@ def register(app: typer.Typer) -> None:
 
 def analyze(
     image: Annotated[Path | None, typer.Argument(help="top-down RGB photo (PNG/JPEG/TIFF)")] = None,
-    cloud: Annotated[Path | None, typer.Option("--cloud", help="point cloud (PLY/PCD/NPY) in the rig's cloud frame")] = None,
-    depth: Annotated[Path | None, typer.Option("--depth", help="depth image aligned with IMAGE (16-bit mm PNG, float TIFF, .npy m)")] = None,
-    rig: Annotated[Path | None, typer.Option("--rig", help="calibration (OpenCV YAML or ROS camera_info)")] = None,
-    session: Annotated[str | None, typer.Option("--session", help="bookkeeping session name (history kept in OUT)")] = None,
+    cloud: Annotated[Path | None, typer.Option("--cloud", help="point cloud (PLY/PCD/NPY), rig's cloud frame")] = None,
+    depth: Annotated[Path | None, typer.Option("--depth", help="depth aligned with IMAGE (mm PNG, TIFF, .npy)")] = None,
+    rig: Annotated[Path | None, typer.Option("--rig", help="calibration (OpenCV YAML, ROS camera_info)")] = None,
+    session: Annotated[str | None, typer.Option("--session", help="bookkeeping session (history in OUT)")] = None,
     out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("out/analyze"),
     config: Annotated[Path | None, typer.Option("--config", help="YAML configuration")] = None,
     overrides: Annotated[list[str] | None, typer.Option("--set", help="key=value override (repeatable)")] = None,
     table_angle: Annotated[float, typer.Option(help="table angle of the image (deg)")] = 0.0,
-    cloud_angle: Annotated[float | None, typer.Option(help="table angle of the cloud (deg; default: the image's)")] = None,
+    cloud_angle: Annotated[float | None, typer.Option(help="table angle of the cloud (deg; default: image's)")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the report JSON instead of the summary")] = False,
 ) -> None:
     """Analyse one look and write scene.json, overlay.png and report.txt to OUT."""
@@ -52,7 +52,8 @@ def analyze(
         rgb = read_image(image)
         dmap = read_depth(depth) if depth is not None else None
         if dmap is not None and dmap.shape != rgb.shape[:2]:
-            raise InputError(f"expected a depth map of the image's size {rgb.shape[:2]}, found {dmap.shape}", path=depth)
+            raise InputError(f"expected a depth map of the image's size {rgb.shape[:2]}, found {dmap.shape}",
+                             path=depth)
         looks.append(Observation(rgb=rgb, depth=dmap, rig=rig_obj, table_angle_deg=table_angle,
                                  source={"image": str(image), **({"depth": str(depth)} if depth else {})}))
     if cloud is not None:
