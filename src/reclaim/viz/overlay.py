@@ -68,17 +68,18 @@ def draw_overlay(rgb: np.ndarray, scene: Scene, *, gap_outlines_px: dict[str, np
     counts: dict[str, int] = {}
 
     color_layer = img.copy()
+    masks = []  # each component's mask at the picture's size, scaled once
     for c in scene.components:
-        col = label_color(c.label)
         counts[c.label] = counts.get(c.label, 0) + 1
+        m = None
         if c.mask is not None:
             m = c.mask if s == 1.0 else cv2.resize(c.mask.astype(np.uint8), (W, H), interpolation=cv2.INTER_NEAREST) > 0
-            color_layer[m] = col
+            color_layer[m] = label_color(c.label)
+        masks.append(m)
     img = cv2.addWeighted(color_layer, alpha, img, 1 - alpha, 0)
-    for c in scene.components:
+    for c, m in zip(scene.components, masks, strict=True):
         col = label_color(c.label)
-        if c.mask is not None:
-            m = c.mask if s == 1.0 else cv2.resize(c.mask.astype(np.uint8), (W, H), interpolation=cv2.INTER_NEAREST) > 0
+        if m is not None:
             contours, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
             cv2.drawContours(img, contours, -1, col, thick, cv2.LINE_AA)
         x0, y0 = (c.bbox_xyxy[:2] * s).astype(int)
