@@ -15,18 +15,8 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from typer.core import TyperGroup
 
-_DEFAULT = "detect"
-
-
-class _DefaultToDetect(TyperGroup):
-    """A group whose first argument, when it is not a command name, goes to ``detect``."""
-
-    def parse_args(self, ctx, args):  # noqa: D102
-        if args and args[0] not in self.commands and args[0] not in ("--help", "-h"):
-            args = [_DEFAULT, *args]
-        return super().parse_args(ctx, args)
+from ._common import default_group
 
 
 def _parse_roi(text: str | None) -> list[float] | None:
@@ -195,10 +185,14 @@ def evaluate_cmd(
 
 def register(app: typer.Typer) -> None:
     """Add the ``gaps`` group (``detect``, the default, and ``evaluate``) to ``app``."""
-    gaps = typer.Typer(cls=_DefaultToDetect, no_args_is_help=True, rich_markup_mode=None,
+    gaps = typer.Typer(cls=default_group("detect"), no_args_is_help=True, rich_markup_mode=None,
                        help="Gaps in a point cloud: centre, volume, hull, lever. "
                             "`reclaim gaps CLOUD` = `reclaim gaps detect CLOUD`; "
                             "`reclaim gaps evaluate` scores the detector.")
     gaps.command("detect")(detect_cmd)
     gaps.command("evaluate")(evaluate_cmd)
     app.add_typer(gaps, name="gaps")
+
+
+#: ``reclaim evaluate gaps`` is ``reclaim gaps evaluate``
+evaluate = evaluate_cmd
