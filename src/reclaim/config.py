@@ -123,26 +123,31 @@ class ScrewConfig(BlockConfig):
 
     enabled: bool = Field(True, description="run the screw block")
     hough_method: Literal["gradient", "gradient_alt"] = Field(
-        "gradient", description="OpenCV HOUGH_GRADIENT or HOUGH_GRADIENT_ALT")
+        "gradient_alt", description="OpenCV HOUGH_GRADIENT_ALT (default: 97% recall on renders) or HOUGH_GRADIENT")
     dp: float = Field(1.0, gt=0, description="inverse accumulator resolution (cv2.HoughCircles dp)")
     min_dist_px: float = Field(20.0, gt=0, description="minimum distance between circle centres (px)")
-    param1: float = Field(100.0, gt=0, description="Canny high threshold (ALT: gradient threshold)")
-    param2: float = Field(30.0, gt=0, description="accumulator threshold (ALT: circle perfectness 0..1)")
+    param1: float | None = Field(None, gt=0, description="Canny high threshold; None: 100 (gradient), 150 (ALT)")
+    param2: float | None = Field(
+        None, gt=0, description="accumulator votes (gradient; None: 30) or circle perfectness 0..1 (ALT; None: 0.7)")
     min_radius_px: int = Field(8, ge=0, description="smallest head radius (px), unless given in mm")
     max_radius_px: int = Field(60, ge=0, description="largest head radius (px), unless given in mm")
     min_radius_mm: float | None = Field(None, gt=0, description="smallest head radius in mm (uses the calibration)")
     max_radius_mm: float | None = Field(None, gt=0, description="largest head radius in mm (uses the calibration)")
-    work_width_px: int = Field(1600, gt=0, description="image width the Hough runs at (the photo is scaled)")
+    work_width_px: int = Field(1600, gt=0, description="widest image the Hough runs at (the photo is scaled down)")
+    work_mm_per_px: float | None = Field(
+        0.11, gt=0, description="with a known image scale, the Hough runs at this many mm per pixel (None: width)")
+    max_candidates: int = Field(400, gt=0, description="at most this many Hough circles per image")
     blur_ksize: int = Field(5, ge=1, description="median blur kernel before Hough (odd)")
     roi_xyxy: list[float] | None = Field(None, description="device region [x0, y0, x1, y1] px; None = whole image")
     auto_roi: bool = Field(True, description="find the device region automatically when roi_xyxy is None")
-    crop_margin: float = Field(0.25, ge=0, description="margin around a candidate crop, as a fraction of its radius")
-    input_size: int = Field(96, gt=0, description="classifier input size (px)")
-    ensemble_weights: list[float] = Field([1.2, 0.8], description="weights of the detector ensemble members")
-    detector_threshold: float = Field(0.8, description="ensemble score above which a candidate is a screw")
+    weights: list[str] | None = Field(
+        None, description="weights files of the classifier ensemble's members; None = the shipped model")
+    ensemble_weights: list[float] | None = Field(
+        None, description="weight of each ensemble member (the thesis: [1.2, 0.8]); None = equal")
+    detector_threshold: float | None = Field(
+        None, ge=0, le=1, description="weighted-mean screw score above which a candidate is a screw; "
+        "None = the threshold chosen on validation data (model card)")
     type_threshold: float = Field(0.0, ge=0, le=1, description="minimum head-type confidence to report a type")
-    detector_weights: str | None = Field(None, description="detector weights file; None = shipped")
-    classifier_weights: str | None = Field(None, description="head-type weights file; None = shipped")
 
 
 class ComponentConfig(BlockConfig):
@@ -162,11 +167,17 @@ class WireConfig(BlockConfig):
     """Wire segmentation (UNet) and wire segments / cut points."""
 
     enabled: bool = Field(True, description="run the wire block")
-    tile_size: int = Field(512, gt=0, description="tile size at the training resolution (px)")
-    tile_overlap: int = Field(64, ge=0, description="overlap between tiles (px)")
+    work_long_side: int = Field(
+        640, ge=32, description="working scale: the image is resized so its longer side has this many pixels "
+        "(the scale the shipped model was trained at, ~3.4 px/mm for a drive filling the frame)")
+    work_scale: float | None = Field(
+        None, gt=0, description="explicit resize factor to the working scale (overrides work_long_side)")
+    tile_size: int = Field(640, ge=64, description="tile side at the working scale (px; padded to a multiple of 32)")
+    tile_overlap: int = Field(64, ge=0, description="overlap between tiles, blended without seams (px)")
     threshold: float = Field(0.5, ge=0, le=1, description="wire probability threshold")
-    min_segment_px: int = Field(200, ge=0, description="smallest wire segment kept (pixels)")
+    min_segment_px: int = Field(200, ge=0, description="smallest wire segment kept (pixels of the input image)")
     cut_clearance_px: float = Field(40.0, ge=0, description="cut points keep this far from ends, crossings, part edges")
+    max_cut_points: int = Field(3, ge=0, description="most cut points suggested per wire segment")
     weights: str | None = Field(None, description="weights file; None = shipped")
 
 

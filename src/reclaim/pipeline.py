@@ -26,7 +26,7 @@ import numpy as np
 from . import __version__
 from .bookkeeping import Bookkeeper
 from .config import EstimatorConfig
-from .errors import InputError
+from .errors import InputError, ModelError
 from .scene import Affordance, Entities, Observation, Scene, SceneReport
 
 __all__ = ["StateEstimator", "Table", "RecordedTable", "analyze"]
@@ -105,7 +105,7 @@ class StateEstimator:
             if factory is not None:
                 try:
                     block = factory(cfg)
-                except ImportError as exc:
+                except (ImportError, ModelError) as exc:
                     self.warnings.append(f"{name}: block not available in this install ({exc})")
                     continue
             if block is None:
@@ -214,8 +214,31 @@ class StateEstimator:
         return {b.name: b.version for b in self.image_blocks + self.cloud_blocks if b.version}
 
 
-#: image blocks by name: factory(config) -> _Block, filled in as the blocks land
-_IMAGE_BLOCKS: dict[str, Callable[[EstimatorConfig], _Block | None]] = {}
+def _screw_block(cfg: EstimatorConfig) -> _Block:
+    from .screws import ScrewDetector
+
+    det = ScrewDetector(cfg.screws)
+    return _Block("screws", det.run, det.version)
+
+
+def _component_block(cfg: EstimatorConfig) -> _Block:
+    from .components import ComponentSegmenter
+
+    seg = ComponentSegmenter(cfg.components)
+    return _Block("components", lambda obs: seg.segment(obs.rgb), seg.version)
+
+
+def _wire_block(cfg: EstimatorConfig) -> _Block:
+    from .wires import WireSegmenter
+
+    seg = WireSegmenter(cfg.wires)
+    return _Block("wires", lambda obs: seg.segment(obs.rgb), seg.version)
+
+
+#: image blocks by name: factory(config) -> _Block; a factory raising ImportError or ModelError
+#: (the block or its weights are missing from this install) leaves a warning instead
+_IMAGE_BLOCKS: dict[str, Callable[[EstimatorConfig], _Block | None]] = {
+    "components": _component_block, "screws": _screw_block, "wires": _wire_block}
 
 
 def _cloud_from_depth(obs: Observation) -> Observation | None:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from ..errors import InputError
 
-__all__ = ["HeadType", "HEAD_TYPES", "head_type", "bit_for", "NAMES"]
+__all__ = ["HeadType", "HEAD_TYPES", "head_type", "bit_for", "slug", "NAMES"]
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,13 @@ _BY_NAME = {h.name.lower(): h for h in HEAD_TYPES}
 _ALIASES = {"torx6": "T6", "torx7": "T7", "torx8": "T8", "torx9": "T9", "ph1": "PH1", "ph2": "PH2",
             "hex2.5": "Allen2.5", "hex2.75": "Allen2.75", "hex4": "Allen4", "allen_2.5": "Allen2.5",
             "allen_2.75": "Allen2.75", "allen_4": "Allen4", "slot4": "Slotted4", "slot6.5": "Slotted6.5",
-            "slot10": "Slotted10", "slotted_4": "Slotted4", "slotted_6.5": "Slotted6.5", "slotted_10": "Slotted10"}
+            "slot10": "Slotted10", "slotted_4": "Slotted4", "slotted_6.5": "Slotted6.5", "slotted_10": "Slotted10",
+            "phillips1": "PH1", "phillips2": "PH2", "slotted4": "Slotted4", "slotted6.5": "Slotted6.5",
+            "slotted10": "Slotted10", "allen2.5": "Allen2.5", "allen2.75": "Allen2.75", "allen4": "Allen4"}
+#: the names the CLI's JSON uses (issue 6): torx6 ... phillips2
+_SLUGS = {"T6": "torx6", "T7": "torx7", "T8": "torx8", "T9": "torx9", "Allen2.5": "allen2.5",
+          "Allen2.75": "allen2.75", "Allen4": "allen4", "Slotted4": "slotted4", "Slotted6.5": "slotted6.5",
+          "Slotted10": "slotted10", "PH1": "phillips1", "PH2": "phillips2"}
 
 
 def head_type(name: str) -> HeadType:
@@ -72,6 +78,16 @@ def head_type(name: str) -> HeadType:
     close = difflib.get_close_matches(str(name), list(NAMES), n=1)
     hint = f"; did you mean {close[0]!r}?" if close else ""
     raise InputError(f"unknown screw head type {name!r}{hint} (known: {', '.join(NAMES)})")
+
+
+def slug(name: str | None) -> str | None:
+    """The JSON name of a head type (``"T8"`` -> ``"torx8"``, ``"PH2"`` -> ``"phillips2"``), None if unknown."""
+    if not name:
+        return None
+    try:
+        return _SLUGS[head_type(name).name]
+    except InputError:
+        return None
 
 
 def bit_for(name: str | None) -> str | None:

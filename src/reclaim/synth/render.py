@@ -21,14 +21,16 @@ import numpy as np
 
 from ..errors import InputError
 from ..scene import Camera, Component, Gap, Observation, Predicate, Rig, Scene, Screw, Transform
+from .board import BOARD_SIZE_MM, BOARD_STAGES, build_board
 from .hdd import HDD_STAGES, HDDBuild, build_hdd
 from .materials import BACKGROUNDS, Lighting, background, camera_effects, random_lighting, room_environment, shade
 from .scene2d import Canvas, GapRegion, Projector, find_gaps
 
 __all__ = ["Rendered", "render", "render_scene", "FAMILIES", "STAGES", "LIGHTINGS"]
 
-FAMILIES = ("hdd",)
-STAGES: dict[str, tuple[str, ...]] = {"hdd": HDD_STAGES}
+#: "hdd": hard drives; "board": a screw board with every head type and artefact (for the screw classifiers)
+FAMILIES = ("hdd", "board")
+STAGES: dict[str, tuple[str, ...]] = {"hdd": HDD_STAGES, "board": BOARD_STAGES}
 LIGHTINGS = ("soft", "lamp", "bright")
 CLOUD_FRAME = "monocular"
 
@@ -308,16 +310,21 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
     W, H = _check(family, size, stage, lighting, background_kind)
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng: expected a numpy.random.Generator, found {type(rng).__name__}")
-    ff = form_factor or ("3.5" if rng.random() < 0.8 else "2.5")
-    if ff not in ("3.5", "2.5"):
-        raise InputError(f"form_factor: expected '3.5' or '2.5', found {ff!r}")
-    L, Wd = (147.0, 101.6) if ff == "3.5" else (100.0, 69.85)
-    fill = float(rng.uniform(0.7, 0.97) if ff == "3.5" else rng.uniform(0.5, 0.8))
+    if family == "board":
+        ff, (L, Wd) = "board", BOARD_SIZE_MM
+        fill = float(rng.uniform(0.75, 1.0))
+    else:
+        ff = form_factor or ("3.5" if rng.random() < 0.8 else "2.5")
+        if ff not in ("3.5", "2.5"):
+            raise InputError(f"form_factor: expected '3.5' or '2.5', found {ff!r}")
+        L, Wd = (147.0, 101.6) if ff == "3.5" else (100.0, 69.85)
+        fill = float(rng.uniform(0.7, 0.97) if ff == "3.5" else rng.uniform(0.5, 0.8))
     proj = _camera_and_pose(rng, W, H, L, Wd, fill)
     bg = background_kind or str(rng.choice(BACKGROUNDS, p=[0.5, 0.3, 0.2]))
     alb, gl, mr = background(rng, H, W, kind=bg, px_per_mm=proj.px_per_mm(0.0))
     canvas = Canvas(proj, alb, gl, mr)
-    build = build_hdd(canvas, rng, stage=stage, form_factor=ff, damage=damage)
+    builder = build_board if family == "board" else build_hdd
+    build = builder(canvas, rng, stage=stage, form_factor=ff, damage=damage)
     light = random_lighting(rng, preset=lighting)
     env = room_environment(rng)
     clean_depth = canvas.depth()

@@ -1,0 +1,245 @@
+"""``reclaim screws``: screws and their head types in a photo; training and evaluation of the block.
+
+    reclaim screws IMAGE [--json] [--mm-per-px F | --rig RIG.yaml] [--roi x0,y0,x1,y1] [--overlay PNG]
+    reclaim screws candidates IMAGE [--json]          the Hough stage alone
+    reclaim train screws DATA_DIR --out MODEL_DIR     (DATA_DIR: class folders; --synthetic N renders them)
+    reclaim evaluate screws [--synthetic N --seed S] [--boxes LIST | --yolo IMAGES_DIR] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._common import default_group
+
+
+def _roi(text: str | None):
+    from ..errors import InputError
+
+    if text is None:
+        return None
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError as exc:
+        raise InputError(f"--roi: expected x0,y0,x1,y1 in pixels, found {text!r}") from exc
+    if len(v) != 4 or v[2] <= v[0] or v[3] <= v[1]:
+        raise InputError(f"--roi: expected x0,y0,x1,y1 with x1 > x0 and y1 > y0, found {text!r}")
+    return tuple(v)
+
+
+def _scale(mm_per_px: float | None, rig: Path | None, image_path: Path) -> float | None:
+    if mm_per_px is not None:
+        return mm_per_px
+    if rig is None:
+        return None
+    from ..io.calibration import read_calibration
+    from ..scene import Observation, Rig
+    from ..screws.detector import rig_mm_per_px
+
+    cal = read_calibration(rig)
+    rig_obj = cal if isinstance(cal, Rig) else Rig(cameras={cal.name: cal}, rgb_camera=cal.name, cloud_frame=cal.name)
+    return rig_mm_per_px(Observation(rgb=None, rig=rig_obj, source={"image": str(image_path)}))
+
+
+def screw_json(screw) -> dict:
+    """The CLI's JSON for one screw (issue 6's fields, plus mm and the canonical type name)."""
+    from ..screws.types import slug
+
+    return {"center": [round(float(screw.center_xy[0]), 2), round(float(screw.center_xy[1]), 2)],
+            "radius": round(float(screw.radius_px), 2), "score": round(float(screw.score), 4),
+            "type": slug(screw.head_type), "head_type": screw.head_type,
+            "type_score": None if screw.type_score is None else round(float(screw.type_score), 4),
+            "bit": screw.bit, "radius_mm": None if screw.radius_mm is None else round(float(screw.radius_mm), 3),
+            "label": screw.label}
+
+
+def detect_cmd(
+    image: Annotated[Path, typer.Argument(help="photo (PNG/JPEG/TIFF)")],
+    as_json: Annotated[bool, typer.Option("--json", help="print a JSON array of screws")] = False,
+    mm_per_px: Annotated[float | None, typer.Option("--mm-per-px", help="image scale on the device")] = None,
+    rig: Annotated[Path | None, typer.Option("--rig", help="calibration (the scale comes from it)")] = None,
+    roi: Annotated[str | None, typer.Option("--roi", help="device region x0,y0,x1,y1 (px)")] = None,
+    overlay: Annotated[Path | None, typer.Option("--overlay", help="write a picture of the screws here")] = None,
+    weights: Annotated[list[Path] | None, typer.Option("--weights", help="ensemble member (repeatable)")] = None,
+    ensemble_weights: Annotated[str | None, typer.Option(help="member weights, e.g. 1.2,0.8")] = None,
+    threshold: Annotated[float | None, typer.Option(help="screw score threshold (default: model card)")] = None,
+    show_all: Annotated[bool, typer.Option("--all", help="also list rejected candidates (label artefact)")] = False,
+    config: Annotated[Path | None, typer.Option("--config", help="YAML configuration")] = None,
+    overrides: Annotated[list[str] | None, typer.Option("--set", help="screws.key=value (repeatable)")] = None,
+) -> None:
+    """Find the screws in IMAGE: centre, radius, score, head type and the bit to use."""
+    from ..config import load_config
+    from ..io.images import read_image
+    from ..screws import ScrewDetector
+
+    cfg = load_config(config, overrides or None).screws
+    upd = {}
+    if weights:
+        upd["weights"] = [str(w) for w in weights]
+    if ensemble_weights:
+        upd["ensemble_weights"] = [float(x) for x in ensemble_weights.split(",")]
+    if threshold is not None:
+        upd["detector_threshold"] = threshold
+    if upd:
+        cfg = cfg.model_copy(update=upd)
+    rgb = read_image(image)
+    det = ScrewDetector(cfg)
+    scale = _scale(mm_per_px, rig, image)
+    screws = det.detect(rgb, mm_per_px=scale, roi_xyxy=_roi(roi), keep_all=show_all)
+    if overlay is not None:
+        from ..io.images import write_image
+        from ..scene import Scene
+        from ..viz import draw_overlay
+
+        write_image(overlay, draw_overlay(rgb, Scene(screws=screws[screws.label == "screw"] if len(screws)
+                                                     else screws).with_ids()))
+    if as_json:
+        typer.echo(json.dumps([screw_json(s) for s in screws], indent=1))
+        return
+    n = int(sum(s.label == "screw" for s in screws))
+    typer.echo(f"{image}: {n} screw(s) from {int(det.timings.get('n_candidates', 0))} candidates "
+               f"({det.timings.get('candidates', 0) + det.timings.get('classify', 0):.2f} s)")
+    for s in screws:
+        if s.label != "screw" and not show_all:
+            continue
+        typer.echo(f"  ({s.center_xy[0]:7.1f}, {s.center_xy[1]:7.1f})  r {s.radius_px:5.1f} px  "
+                   f"score {s.score:.2f}  {s.head_type or s.label:<10} bit {s.bit or '-'}")
+
+
+def candidates_cmd(
+    image: Annotated[Path, typer.Argument(help="photo")],
+    as_json: Annotated[bool, typer.Option("--json")] = False,
+    mm_per_px: Annotated[float | None, typer.Option("--mm-per-px")] = None,
+    roi: Annotated[str | None, typer.Option("--roi", help="x0,y0,x1,y1 (px)")] = None,
+    config: Annotated[Path | None, typer.Option("--config")] = None,
+    overrides: Annotated[list[str] | None, typer.Option("--set", help="screws.key=value")] = None,
+) -> None:
+    """The Hough candidates alone (centre and radius in pixels)."""
+    from ..config import load_config
+    from ..io.images import read_image
+    from ..screws import find_candidates
+
+    cfg = load_config(config, overrides or None).screws
+    c = find_candidates(read_image(image), cfg, mm_per_px=mm_per_px, roi_xyxy=_roi(roi))
+    rows = [{"center": [round(float(x), 2), round(float(y), 2)], "radius": round(float(r), 2)}
+            for (x, y), r in zip(c.center_xy, c.radius, strict=True)]
+    if as_json:
+        typer.echo(json.dumps(rows, indent=1))
+    else:
+        typer.echo(f"{image}: {len(rows)} candidate circle(s), ROI {c.meta.get('roi_xyxy')}")
+
+
+def train(
+    data: Annotated[Path | None, typer.Argument(help="crop folder (class folders + index.csv)")] = None,
+    out: Annotated[Path, typer.Option("--out", help="model folder (checkpoints, model.safetensors)")] = Path(
+        "out/train_screws"),
+    val: Annotated[Path | None, typer.Option("--val", help="validation crop folder (default: 15% of DATA)")] = None,
+    synthetic: Annotated[int, typer.Option(help="render this many drive scenes as training data")] = 0,
+    boards: Annotated[int, typer.Option(help="render this many screw boards (all 12 types) as training data")] = 0,
+    seed: Annotated[int, typer.Option(help="seed of the rendered data and the training")] = 0,
+    epochs: Annotated[int, typer.Option(help="total epochs")] = 5,
+    frozen_epochs: Annotated[int, typer.Option(help="epochs with the backbone frozen")] = 1,
+    batch: Annotated[int, typer.Option(help="batch size")] = 64,
+    lr: Annotated[float, typer.Option(help="base learning rate (Adam)")] = 3e-4,
+    size: Annotated[int, typer.Option(help="input size (px)")] = 48,
+    threads: Annotated[int | None, typer.Option(help="torch threads")] = None,
+    resume: Annotated[bool, typer.Option(help="resume from OUT/last.ckpt")] = True,
+) -> None:
+    """Train the screw classifier (screw/artefact + 12 head types) with the thesis' recipe."""
+    import numpy as np
+
+    from ..errors import InputError
+    from ..screws.dataset import CropSet, read_crop_folder, render_crop_dataset
+    from ..screws.train import train_classifier
+
+    parts = []
+    if data is not None:
+        parts.append(read_crop_folder(data, size=size))
+    if synthetic:
+        parts.append(render_crop_dataset(range(seed * 100_000, seed * 100_000 + synthetic), size=size,
+                                         progress=True))
+    if boards:
+        parts.append(render_crop_dataset(range(seed * 100_000 + 50_000, seed * 100_000 + 50_000 + boards),
+                                         size=size, family="board", jitter=1, progress=True))
+    if not parts:
+        raise InputError("train screws: give a DATA folder, --synthetic N or --boards N")
+    allset = CropSet.concat(parts)
+    if val is not None:
+        tr, va = allset, read_crop_folder(val, size=size)
+    else:
+        idx = np.random.default_rng(seed).permutation(len(allset))
+        k = max(1, int(0.15 * len(idx)))
+        tr, va = allset[idx[k:]], allset[idx[:k]]
+    m = train_classifier(tr, va, out=out, size=size, epochs=epochs, frozen_epochs=frozen_epochs, batch=batch,
+                         lr=lr, seed=seed, threads=threads, resume=resume)
+    typer.echo(f"validation: accuracy {m['accuracy']:.3f}, detector F1 {m['detector_f1']:.3f} at threshold "
+               f"{m['threshold']:.2f}, type accuracy {m['type_accuracy']:.3f}, min class accuracy "
+               f"{m['min_class_accuracy']:.3f}, macro F1 {m['macro_f1']:.3f}")
+    typer.echo(f"model: {out / 'model.safetensors'} (card {out / 'model.json'}); confusion matrix "
+               f"{out / 'confusion.png'}")
+
+
+def evaluate(
+    synthetic: Annotated[int, typer.Option(help="render this many fresh drive scenes")] = 0,
+    seed: Annotated[int, typer.Option(help="first seed of the rendered scenes")] = 900_000,
+    boxes: Annotated[Path | None, typer.Option(help="box list: 'path x0,y0,x1,y1,class ...' per line")] = None,
+    coco: Annotated[Path | None, typer.Option(help="COCO JSON with screw boxes")] = None,
+    images: Annotated[Path | None, typer.Option(help="image folder for --boxes/--coco")] = None,
+    yolo: Annotated[Path | None, typer.Option(help="YOLO images folder (labels in ../labels)")] = None,
+    out: Annotated[Path, typer.Option("--out", help="folder of the figures")] = Path("out/eval_screws"),
+    weights: Annotated[list[Path] | None, typer.Option("--weights", help="ensemble member (repeatable)")] = None,
+    no_scale: Annotated[bool, typer.Option("--no-scale", help="hide the image scale from the classifier")] = False,
+    as_json: Annotated[bool, typer.Option("--json")] = False,
+) -> None:
+    """Screw detection AP (VOC, IoU 0.5), type accuracy, candidate recall and a precision-recall picture."""
+    from ..config import ScrewConfig
+    from ..errors import InputError
+    from ..eval import screws as ev
+    from ..screws import ScrewDetector
+
+    cfg = ScrewConfig(weights=[str(w) for w in weights] if weights else None)
+    det = ScrewDetector(cfg)
+    results, curves = {}, {}
+    if synthetic:
+        r = ev.evaluate_synthetic(det, range(seed, seed + synthetic), use_scale=not no_scale, progress=True)
+        curves["synthetic drives"] = r.pop("curve")
+        results["synthetic"] = r
+    sets = {}
+    if boxes is not None:
+        sets["boxes"] = ev.read_box_lines(boxes, root=images)
+    if coco is not None:
+        sets["coco"] = ev.read_coco_boxes(coco, images=images)
+    if yolo is not None:
+        sets["yolo"] = ev.read_yolo_folder(yolo, names=("hex", "phillips"))
+    for name, gt in sets.items():
+        r = ev.evaluate_real(det, gt)
+        curves[name] = r.pop("curve")
+        results[name] = r
+    if not results:
+        raise InputError("evaluate screws: give --synthetic N, --boxes, --coco or --yolo")
+    out.mkdir(parents=True, exist_ok=True)
+    ev.pr_picture(curves, out / "pr.png")
+    (out / "metrics.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
+    if as_json:
+        typer.echo(json.dumps(results, indent=1, default=float))
+        return
+    for name, r in results.items():
+        typer.echo(f"{name}: AP50 {r['ap50']:.3f} over {r['screws']} screws in {r['images']} images; "
+                   f"candidate recall {r['candidate_recall']:.3f} (mean IoU {r['candidate_mean_iou']:.3f})"
+                   + (f"; type accuracy {r['type_accuracy']:.3f}; Acc_P {r['pipeline_accuracy']:.3f}"
+                      if "type_accuracy" in r else ""))
+    typer.echo(f"precision-recall picture: {out / 'pr.png'}; figures: {out / 'metrics.json'}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``screws`` group (``detect``, the default, and ``candidates``)."""
+    grp = typer.Typer(cls=default_group("detect"), no_args_is_help=True, rich_markup_mode=None,
+                      help="Screws in a photo: centre, radius, score, head type, bit. "
+                           "`reclaim screws IMAGE` = `reclaim screws detect IMAGE`.")
+    grp.command("detect")(detect_cmd)
+    grp.command("candidates")(candidates_cmd)
+    app.add_typer(grp, name="screws")

@@ -1,0 +1,152 @@
+"""The screw block: candidates -> crops -> ensemble -> refined, typed screws.
+
+:class:`ScrewDetector` is built once (models loaded once) and turns a photo into
+:class:`~reclaim.scene.Screw` entities: Hough candidates (and, when a heatmap model is given,
+learned ones, fused), one batched pass of the classifier ensemble over their crops, the
+threshold, the regression's refinement of each circle, and a non-maximum suppression of
+duplicates. With the image scale (``mm_per_px``, from the rig or given by hand) the Hough stage
+runs at a fixed scale, radii are reported in millimetres and the classifier can tell sizes apart.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..config import ScrewConfig
+from ..scene import Entities, Observation, Screw
+from .classify import Ensemble, Prediction, ScrewClassifier
+from .propose import Candidates, circle_iou, crop_candidates, find_candidates
+from .types import NAMES, bit_for
+
+__all__ = ["ScrewDetector", "rig_mm_per_px", "nms_circles"]
+
+
+def rig_mm_per_px(obs: Observation) -> float | None:
+    """Millimetres per pixel on the table plane for the observation's RGB camera, None when unknown.
+
+    From the camera's focal length and its distance to the world's z = 0 plane (the table) along
+    the optical axis; synthetic observations also carry it in their metadata.
+    """
+    meta = obs.meta or {}
+    if meta.get("mm_per_px_table"):
+        return float(meta["mm_per_px_table"])
+    rig = obs.rig
+    if rig is None or rig.rgb_camera not in rig.cameras:
+        return None
+    try:
+        from ..geometry import Projector
+
+        proj = Projector.from_rig(rig)
+        cam = proj.camera(rig.rgb_camera)
+        W, H = cam.image_size if getattr(cam, "image_size", None) else (None, None)
+        u, v = ((W - 1) / 2, (H - 1) / 2) if W else (cam.K[0, 2], cam.K[1, 2])
+        pts = proj.lift(np.array([[u, v], [u + 1, v]]), rig.rgb_camera, z=0.0)
+        xyz = np.asarray(getattr(pts, "xyz", pts))
+        d = float(np.linalg.norm(xyz[1] - xyz[0])) * 1000.0
+        return d if np.isfinite(d) and d > 0 else None
+    except Exception:  # noqa: BLE001 - a rig that cannot say its scale: go on without it
+        return None
+
+
+def nms_circles(center_xy: np.ndarray, radius: np.ndarray, score: np.ndarray, *, iou: float = 0.4) -> np.ndarray:
+    """Indices kept by greedy non-maximum suppression of circles (box IoU > ``iou`` drops the weaker)."""
+    order = np.argsort(-np.asarray(score), kind="stable")
+    if len(order) == 0:
+        return order
+    ov = circle_iou(center_xy, radius, center_xy, radius)
+    keep: list[int] = []
+    alive = np.ones(len(order), bool)
+    for i in order:
+        if not alive[i]:
+            continue
+        keep.append(int(i))
+        alive &= ov[i] <= iou
+    return np.array(keep, np.int64)
+
+
+class ScrewDetector:
+    """Screws in a photo, with head type, bit and score.
+
+    Args:
+        cfg: the screw configuration (Hough settings, thresholds, weights files).
+        ensemble: an explicit ensemble (default: the files in ``cfg.weights`` with
+            ``cfg.ensemble_weights``, or the shipped model).
+    """
+
+    def __init__(self, cfg: ScrewConfig | None = None, *, ensemble: Ensemble | None = None) -> None:
+        self.cfg = cfg or ScrewConfig()
+        if ensemble is None:
+            paths = self.cfg.weights or [None]
+            members = [ScrewClassifier.load(p) for p in paths]
+            thr = self.cfg.detector_threshold
+            if thr is None:
+                thr = float(members[0].card.get("threshold", 0.5))
+            ensemble = Ensemble(members, self.cfg.ensemble_weights, thr)
+        self.ensemble = ensemble
+        self.timings: dict[str, float] = {}
+
+    @property
+    def version(self) -> str:
+        return self.ensemble.version
+
+    def candidates(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
+                   roi_xyxy: tuple[float, float, float, float] | None = None) -> Candidates:
+        """The candidate circles (Hough) in full-resolution pixels."""
+        return find_candidates(rgb, self.cfg, mm_per_px=mm_per_px, roi_xyxy=roi_xyxy)
+
+    def score(self, rgb: np.ndarray, cands: Candidates, *, mm_per_px: float | None = None) -> Prediction:
+        """One batched ensemble pass over the candidates' crops."""
+        sizes = {m.input_size for m in self.ensemble.members}
+        margin = self.ensemble.members[0].margin
+        crops = {s: crop_candidates(rgb, cands.center_xy, cands.radius, size=s, margin=margin) for s in sizes}
+        rmm = cands.radius * mm_per_px if mm_per_px else None
+        return self.ensemble.predict(crops, rmm)
+
+    def detect(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
+               roi_xyxy: tuple[float, float, float, float] | None = None, keep_all: bool = False) -> Entities:
+        """Screws in ``rgb`` (H, W, 3 uint8) as :class:`Screw` entities, strongest first.
+
+        Args:
+            rgb: the photo.
+            mm_per_px: the image scale on the device (from the calibration), None when unknown.
+            roi_xyxy: device region (default: ``cfg.roi_xyxy`` or automatic).
+            keep_all: also return the candidates below the threshold, labelled ``artefact``.
+        """
+        t0 = time.perf_counter()
+        cands = self.candidates(rgb, mm_per_px=mm_per_px, roi_xyxy=roi_xyxy)
+        t1 = time.perf_counter()
+        if len(cands) == 0:
+            self.timings = {"candidates": t1 - t0, "classify": 0.0}
+            return Entities()
+        pred = self.score(rgb, cands, mm_per_px=mm_per_px)
+        t2 = time.perf_counter()
+        score = pred.screw_score
+        types = pred.type_probs
+        # refine each circle by the regression
+        r = cands.radius
+        xy = cands.center_xy + pred.offset[:, :2] * r[:, None]
+        rr = r * np.exp(np.clip(pred.offset[:, 2], -0.7, 0.7))
+        is_screw = score >= self.ensemble.threshold
+        sel = np.flatnonzero(is_screw)
+        keep = sel[nms_circles(xy[sel], rr[sel], score[sel])] if len(sel) else sel
+        if keep_all:
+            rest = np.flatnonzero(~is_screw)
+            keep = np.concatenate([keep, rest[np.argsort(-score[rest], kind="stable")]])
+        out = []
+        for i in keep:
+            k = int(types[i].argmax())
+            typed = bool(is_screw[i]) and types[i, k] >= self.cfg.type_threshold
+            name = NAMES[k] if typed else None
+            out.append(Screw(label="screw" if is_screw[i] else "artefact", score=float(score[i]),
+                             center_xy=(float(xy[i, 0]), float(xy[i, 1])), radius_px=float(rr[i]),
+                             head_type=name, type_score=float(types[i, k]) if typed else None,
+                             bit=bit_for(name), radius_mm=float(rr[i] * mm_per_px) if mm_per_px else None))
+        self.timings = {"candidates": t1 - t0, "classify": t2 - t1, "n_candidates": float(len(cands))}
+        return Entities(out)
+
+    def run(self, obs: Observation) -> Entities:
+        """The pipeline's call: detect in ``obs.rgb`` with the scale from its rig."""
+        return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs))
+

@@ -1,0 +1,66 @@
+import numpy as np
+import pytest
+
+from reclaim.errors import InputError
+from reclaim.scene import Scene, Screw
+from reclaim.screws.dataset import CLASSES, CropSet, label_candidates, read_crop_folder, write_crop_folder
+from reclaim.screws.propose import Candidates
+
+
+def _truth():
+    return Scene(screws=[Screw(id="s0", label="screw", center_xy=(50, 50), radius_px=10, head_type="T8"),
+                         Screw(id="a0", label="artefact", center_xy=(150, 50), radius_px=10),
+                         Screw(id="s1", label="screw", center_xy=(50, 150), radius_px=12, head_type="PH2")],
+                 image_size=(200, 200))
+
+
+def test_candidates_get_the_type_and_offset_of_the_screw_they_cover():
+    c = Candidates(np.array([[51.0, 50.0], [150.0, 50.0], [100.0, 100.0], [50.0, 151.0]]),
+                   np.array([11.0, 10.0, 10.0, 12.0]), np.ones(4), np.full(4, "hough", dtype=object))
+    lab, off, ids = label_candidates(c, _truth())
+    assert [CLASSES[k] for k in lab] == ["T8", "artefact", "artefact", "PH2"]
+    assert ids == ["s0", "a0", None, "s1"]
+    assert off[0] == pytest.approx([-1 / 11, 0.0, np.log(10 / 11)], abs=1e-6)
+    assert np.isnan(off[1]).all() and np.isnan(off[2]).all()
+    # the offset moves the candidate onto the truth
+    r = c.radius[3]
+    assert c.center_xy[3] + off[3, :2] * r == pytest.approx([50.0, 150.0])
+
+
+def test_crop_folder_round_trip_with_scale(tmp_path):
+    rng = np.random.default_rng(0)
+    cs = CropSet(rng.integers(0, 255, (3, 32, 32, 3), dtype=np.uint8), np.array([0, 3, 12]),
+                 np.array([1.0, 2.0, 3.0], np.float32), np.array([[np.nan] * 3, [0.1, 0.0, 0.0], [0, 0.2, 0.1]],
+                                                                  np.float32),
+                 np.array(["a.png", "b.png", "c.png"], dtype=object))
+    rows = [{"file": f, "image": "x", "x": 1, "y": 2, "radius": r, "mm_per_px": 0.1, "label": CLASSES[k],
+             "dx": "" if k == 0 else o[0], "dy": "" if k == 0 else o[1], "dr": "" if k == 0 else o[2]}
+            for f, r, k, o in zip(cs.files, [10, 20, 30], cs.labels, cs.offset, strict=True)]
+    write_crop_folder(tmp_path, cs, rows)
+    got = read_crop_folder(tmp_path, size=32)
+    order = np.argsort(got.files)
+    assert list(got.labels[order]) == [0, 3, 12]
+    assert np.array_equal(got.images[order], cs.images)
+    assert got.radius_mm[order] == pytest.approx([1.0, 2.0, 3.0])
+    assert got.offset[order][1] == pytest.approx([0.1, 0.0, 0.0])
+    # JSON names as folder names work too; an unknown folder is an error naming it
+    (tmp_path / "torx8").mkdir()
+    (tmp_path / "T8" / "b.png").rename(tmp_path / "torx8" / "b.png")
+    assert sorted(read_crop_folder(tmp_path, size=16).labels) == [0, 3, 12]
+    (tmp_path / "screwdriver").mkdir()
+    with pytest.raises(InputError, match="screwdriver"):
+        read_crop_folder(tmp_path, size=16)
+    with pytest.raises(InputError, match="not a folder"):
+        read_crop_folder(tmp_path / "nothing", size=16)
+
+
+def test_rendered_crops_are_labelled_from_the_truth():
+    from reclaim.screws.dataset import render_crop_dataset
+
+    seed = int(np.random.SeedSequence().entropy % 10_000) + 80_000
+    d = render_crop_dataset([seed], size=32, image_size=(691, 493), family="board")
+    assert len(d) > 10 and d.images.shape[1:] == (32, 32, 3)
+    screws = d.labels > 0
+    assert screws.any() and (~screws).any()
+    assert np.isfinite(d.offset[screws]).all() and np.isnan(d.offset[~screws]).all()
+    assert np.isfinite(d.radius_mm).all() and (d.radius_mm > 0.5).all()

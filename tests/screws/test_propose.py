@@ -1,0 +1,98 @@
+import cv2
+import numpy as np
+import pytest
+
+from reclaim.config import ScrewConfig
+from reclaim.screws.propose import (
+    Candidates,
+    circle_iou,
+    crop_candidates,
+    device_roi,
+    find_candidates,
+    merge_candidates,
+)
+
+
+def _discs(rng, n=8, size=(900, 640)):
+    W, H = size
+    img = np.full((H, W), 120, np.uint8)
+    img = cv2.add(img, rng.integers(0, 12, img.shape, dtype=np.uint8))
+    xs = np.linspace(100, W - 100, n // 2)
+    circles = []
+    for k, x in enumerate(xs):
+        for y in (H * 0.3, H * 0.7):
+            x1, y1 = x + rng.uniform(-20, 20), y + rng.uniform(-20, 20)
+            r = rng.uniform(14, 30)
+            cv2.circle(img, (int(round(x1 * 16)), int(round(y1 * 16))), int(round(r * 16)), 230 if k % 2 else 20,
+                       -1, cv2.LINE_AA, 4)
+            circles.append((x1, y1, r))
+    return np.repeat(img[..., None], 3, axis=2), np.array(circles)
+
+
+@pytest.mark.parametrize("method", ["gradient", "gradient_alt"])
+@pytest.mark.parametrize("work_width", [2000, 450])
+def test_hough_finds_drawn_discs_in_full_resolution_pixels(method, work_width):
+    rng = np.random.default_rng(11)
+    rgb, truth = _discs(rng)
+    cfg = ScrewConfig(hough_method=method, work_width_px=work_width, auto_roi=False, min_radius_px=10,
+                      max_radius_px=40)
+    c = find_candidates(rgb, cfg)
+    iou = circle_iou(truth[:, :2], truth[:, 2], c.center_xy, c.radius)
+    found = iou.max(axis=1) >= 0.8
+    assert found.sum() >= (8 if method == "gradient_alt" else 7)
+    best = iou.argmax(axis=1)[found]
+    tol = 1.5 if work_width > 900 else 2.5  # the working scale halves the resolution
+    assert np.abs(c.center_xy[best] - truth[found, :2]).max() < tol
+    assert np.abs(c.radius[best] - truth[found, 2]).max() < tol + 0.5
+    assert c.meta["work_scale"] == pytest.approx(min(1.0, work_width / 900))
+
+
+def test_radius_range_in_mm_goes_through_the_scale():
+    rng = np.random.default_rng(3)
+    rgb, truth = _discs(rng)
+    small = ScrewConfig(auto_roi=False, min_radius_mm=0.5, max_radius_mm=1.0, work_mm_per_px=None)
+    big = ScrewConfig(auto_roi=False, min_radius_mm=1.0, max_radius_mm=4.0, work_mm_per_px=None)
+    # at 0.1 mm/px, the discs (14-30 px) are 1.4-3 mm: only the second range admits them
+    assert len(find_candidates(rgb, big, mm_per_px=0.1)) >= len(truth)
+    got = find_candidates(rgb, small, mm_per_px=0.1)
+    assert (got.radius <= 10.5).all()
+
+
+def test_crops_are_centred_and_scaled():
+    img = np.zeros((200, 300, 3), np.uint8)
+    cv2.circle(img, (150 * 16, 80 * 16), 20 * 16, (255, 255, 255), -1, cv2.LINE_AA, 4)
+    crops = crop_candidates(img, np.array([[150.0, 80.0], [150.0, 80.0]]), np.array([20.0, 8.0]), size=48,
+                            margin=0.5)
+    a = crops[0, ..., 0].astype(float) / 255
+    ys, xs = np.mgrid[:48, :48]
+    cy, cx = (a * ys).sum() / a.sum(), (a * xs).sum() / a.sum()
+    assert abs(cx - 23.5) < 0.3 and abs(cy - 23.5) < 0.3
+    # the disc spans 2/3 of the crop (radius 20 of half-width 30)
+    assert abs(np.sqrt(a.sum() / np.pi) - 16.0) < 0.6
+    assert crops[1].min() == 255  # a crop inside the disc is all disc
+    # at the border: reflected, right shape
+    assert crop_candidates(img, np.array([[2.0, 2.0]]), np.array([15.0]), size=32).shape == (1, 32, 32, 3)
+
+
+def test_device_roi_covers_the_rendered_screws():
+    from reclaim.synth import render_scene
+
+    obs, truth = render_scene(np.random.default_rng(int(np.random.SeedSequence().entropy % 10_000) + 70_000),
+                              size=(691, 493), cloud=False)
+    x0, y0, x1, y1 = device_roi(obs.rgb)
+    screws = [s for s in truth.screws if s.label == "screw"]
+    for s in screws:
+        assert x0 <= s.center_xy[0] <= x1 and y0 <= s.center_xy[1] <= y1
+    assert (x1 - x0) * (y1 - y0) < 0.99 * 691 * 493 or not screws
+
+
+def test_circle_iou_and_merge():
+    a = Candidates(np.array([[10.0, 10.0], [100.0, 100.0]]), np.array([5.0, 8.0]), np.ones(2),
+                   np.array(["hough", "hough"], dtype=object))
+    b = Candidates(np.array([[10.5, 10.0], [50.0, 50.0]]), np.array([5.0, 6.0]), np.ones(2) * 0.5,
+                   np.array(["heatmap", "heatmap"], dtype=object))
+    iou = circle_iou(a.center_xy, a.radius, a.center_xy, a.radius)
+    assert np.allclose(np.diag(iou), 1.0) and iou[0, 1] == 0.0
+    m = merge_candidates(a, b)
+    assert len(m) == 3 and list(m.source) == ["hough", "hough", "heatmap"]
+    assert len(a[a.radius > 6]) == 1 and a.xyxy.shape == (2, 4)
