@@ -86,24 +86,24 @@ def _synth(out: Path, seed: int) -> dict[str, Any]:
 
 def _analyze(out: Path, seed: int) -> dict[str, Any]:
     """The StateEstimator on the rendered look: every block this install has."""
-    from .io._atomic import atomic_write
-    from .io.images import write_image
     from .pipeline import StateEstimator
-    from .viz import draw_overlay
+    from .viz.outputs import write_report_outputs
 
     obs = _DEMO_CACHE.get("obs")
     if obs is None:
         return {"text": "no rendered scene to analyse"}
     est = StateEstimator()
     report = est.analyze(obs)
-    atomic_write(out / "scene.json", report.to_json(indent=1))
-    atomic_write(out / "report.txt", report.to_text() + "\n")
-    write_image(out / "overlay.png", draw_overlay(obs.rgb, report.scene, gap_outlines_px=est.last_gap_outlines))
+    written = write_report_outputs(out, report, rgb=obs.rgb, gap_outlines=est.last_gap_outlines, observation=obs)
     s = report.scene
     skipped = [w.split(":")[0] for w in report.warnings if "not available" in w]
-    return {"text": f"{len(s.gaps)} gaps, {len(s.predicates)} predicates, {len(s.affordances)} affordances in "
-            f"{report.timings.get('total', 0):.2f} s (not yet built: {', '.join(skipped) or 'none'})"
-            " -> scene.json, overlay.png, report.txt", "gaps": len(s.gaps)}
+    n_screws = int(sum(x.label == "screw" for x in s.screws))
+    return {"text": f"{len(s.components)} components, {n_screws} screws, {len(s.wires)} wires, {len(s.gaps)} gaps, "
+            f"{len(s.predicates)} predicates, {len(s.affordances)} affordances in "
+            f"{report.timings.get('total', 0):.2f} s"
+            + (f" (blocks missing here: {', '.join(skipped)})" if skipped else "")
+            + " -> " + ", ".join(written), "gaps": len(s.gaps), "screws": n_screws,
+            "components": len(s.components), "wires": len(s.wires)}
 
 
 _DEMO_CACHE: dict[str, Any] = {}

@@ -28,9 +28,9 @@ def analyze(
     """Analyse one look and write scene.json, overlay.png and report.txt to OUT."""
     from ..config import load_config
     from ..errors import InputError
-    from ..io._atomic import atomic_write
     from ..pipeline import StateEstimator
     from ..scene import Observation, Rig
+    from ..viz.outputs import write_report_outputs
 
     if image is None and cloud is None:
         raise InputError("analyze: expected an IMAGE and/or --cloud, found neither")
@@ -67,15 +67,8 @@ def analyze(
     est = StateEstimator(cfg, session_path=(out / f"session_{session}.json") if session else None,
                          session=session or "default")
     report = est.analyze(looks)
-    atomic_write(out / "scene.json", report.to_json(indent=1))
-    atomic_write(out / "report.txt", report.to_text() + "\n")
-    written = ["scene.json", "report.txt"]
-    if rgb is not None:
-        from ..io.images import write_image
-        from ..viz import draw_overlay
-
-        write_image(out / "overlay.png", draw_overlay(rgb, report.scene, gap_outlines_px=est.last_gap_outlines))
-        written.append("overlay.png")
+    written = write_report_outputs(out, report, rgb=rgb, gap_outlines=est.last_gap_outlines,
+                                   observation=looks[0] if len(looks) == 1 else None)
     if as_json:
         typer.echo(report.to_json(indent=1))
         return

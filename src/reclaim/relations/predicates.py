@@ -22,7 +22,8 @@ Vocabulary (arguments are entity ids):
 ``next_to(a, b)``
     the masks come closer than ``next_to_px`` and neither contains the other (symmetric).
 ``contains(a, b)``
-    at least ``contains_ratio`` of b's mask lies inside a's filled outline, and a is larger.
+    at least ``contains_ratio`` of b's mask lies inside a's filled outline, and a's filled outline is
+    larger than b's.
 ``above(a, b)``
     a and b touch (closer than ``next_to_px``) and a's top surface is higher than b's by more
     than ``above_m`` (from ``height_m`` or a depth map).
@@ -186,9 +187,14 @@ def _pairs(masks: _Masks, cfg: RelationsConfig, heights: np.ndarray, above_m: fl
     contains = np.zeros((n, n), bool)
     for a in range(n):
         for b in range(n):
-            if a == b or masks.area[b] == 0 or masks.area[a] <= masks.area[b]:
+            if a == b or masks.area[b] == 0 or masks.area[a] == 0:
                 continue
-            inside = (masks.filled(a) & masks.masks[b]).sum() / masks.area[b]
+            fa = masks.filled(a)
+            # "a is larger": its filled outline, not its visible pixels (a bay shows little of itself
+            # around the platter it holds)
+            if fa.sum() <= masks.filled(b).sum():
+                continue
+            inside = (fa & masks.masks[b]).sum() / masks.area[b]
             if inside >= cfg.contains_ratio:
                 contains[a, b] = True
                 out.append(Predicate(name="contains", args=(masks.comps[a].id, masks.comps[b].id),

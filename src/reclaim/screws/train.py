@@ -34,8 +34,8 @@ def _photometric():
     return A.Compose([
         A.RandomBrightnessContrast(brightness_limit=0.5, contrast_limit=0.4, p=0.9),
         A.HueSaturationValue(hue_shift_limit=8, sat_shift_limit=25, val_shift_limit=0, p=0.5),
-        A.OneOf([A.GaussianBlur(blur_limit=(3, 5)), A.MotionBlur(blur_limit=(3, 5))], p=0.3),
-        A.GaussNoise(std_range=(0.01, 0.06), p=0.4),
+        A.OneOf([A.GaussianBlur(blur_limit=(3, 3)), A.MotionBlur(blur_limit=(3, 3))], p=0.15),
+        A.GaussNoise(std_range=(0.01, 0.04), p=0.4),
         A.ImageCompression(quality_range=(40, 95), p=0.4),
     ])
 

@@ -1,0 +1,64 @@
+"""Screw block benchmark: speed and memory of ``ScrewDetector.detect``; prints one JSON line.
+
+* ``time_1382_s`` / ``time_4608_s``: one photo, candidates and every classification included
+  (one batched pass), median of 5 runs after a warm-up, models already loaded; on a rendered
+  drive at 1382 x 986 and at 4608 x 3288 (rendered at that size), with the image scale known.
+* ``candidates_s`` / ``classify_s``: the two stages of the 1382 x 986 run.
+* ``n_candidates``: candidates classified in that run.
+* ``peak_rss_mb``: peak resident memory of this process (``VmHWM``), the 4608 x 3288 run included.
+* ``torch_threads``: torch's intra-op threads.
+
+Run: ``.venv/bin/python benchmarks/bench_screws.py`` (about a minute on 2 cores).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+
+import numpy as np
+
+from reclaim.screws import ScrewDetector
+from reclaim.synth import render_scene
+
+
+def _peak_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmHWM"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def _time(det, rgb, mpp, n=5):
+    det.detect(rgb, mm_per_px=mpp)
+    ts, parts = [], []
+    for _ in range(n):
+        t = time.perf_counter()
+        det.detect(rgb, mm_per_px=mpp)
+        ts.append(time.perf_counter() - t)
+        parts.append(dict(det.timings))
+    return statistics.median(ts), parts[-1]
+
+
+def main() -> None:
+    import torch
+
+    det = ScrewDetector()
+    out = {"bench": "screws", "torch_threads": torch.get_num_threads()}
+    for W, H, key in ((1382, 986, "1382"), (4608, 3288, "4608")):
+        obs, truth = render_scene(np.random.default_rng(424242), size=(W, H), cloud=False)
+        mpp = float(truth.metadata["mm_per_px_table"])
+        t, parts = _time(det, obs.rgb, mpp)
+        out[f"time_{key}_s"] = round(t, 3)
+        if key == "1382":
+            out["candidates_s"] = round(parts["candidates"], 3)
+            out["classify_s"] = round(parts["classify"], 3)
+            out["n_candidates"] = int(parts["n_candidates"])
+    out["peak_rss_mb"] = round(_peak_mb(), 1)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
