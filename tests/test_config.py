@@ -19,8 +19,10 @@ def test_thesis_defaults():
     assert cfg.gaps.dbscan_eps_m == 0.006
     assert (cfg.gaps.min_volume_cm3, cfg.gaps.max_volume_cm3) == (0.1, 50.0)
     assert cfg.gaps.hdbscan_min_cluster_size == 15
-    assert cfg.screws.ensemble_weights == [1.2, 0.8]
-    assert cfg.screws.detector_threshold == 0.8
+    # one shipped classifier, its validated threshold; the thesis' two-model rule is a configuration
+    assert cfg.screws.weights is None and cfg.screws.detector_threshold is None
+    thesis = cfg.with_overrides(["screws.ensemble_weights=[1.2, 0.8]", "screws.detector_threshold=0.4"])
+    assert thesis.screws.ensemble_weights == [1.2, 0.8]
 
 
 def test_yaml_round_trip(tmp_path):

@@ -244,9 +244,16 @@ def _screws(canvas: Canvas, build: HDDBuild, comp_ids: set[str], groups: dict[st
         cx, cy = a["center_px"]
         ix, iy = int(cx), int(cy)
         hi = host_index.get(a["host_name"])
-        if not (0 <= ix < W and 0 <= iy < H) or hi is None or canvas.owner[iy, ix] != hi:
-            continue
         r = a["radius_px"]
+        if not (0 <= ix < W and 0 <= iy < H) or hi is None:
+            continue
+        # visible when its host owns the ring just around it (a hole shows what lies below it, so
+        # its centre belongs to another layer)
+        t = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+        rx = np.clip((cx + (r + 2) * np.cos(t)).astype(int), 0, W - 1)
+        ry = np.clip((cy + (r + 2) * np.sin(t)).astype(int), 0, H - 1)
+        if (canvas.owner[ry, rx] == hi).mean() < 0.6:
+            continue
         if cx - r < 0 or cy - r < 0 or cx + r > W or cy + r > H:
             continue
         zt = proj.camera_z_m - a["seat_h_m"]
