@@ -12,11 +12,22 @@ Subpackages:
     lcd         LCD TV frame removal: range-scan edges and milling path
     synth       procedural scenes with exact ground truth
     eval        metrics (AP, mean-F, SSIM, IoU, gap matching)
+    screws      Hough candidates, the screw/type classifier and the screw block
+    components  instance segmentation of the parts (Mask R-CNN)
+    wires       wire segmentation (UNet), wire segments and cut points
+    nn          the ImageNet EfficientNet-Lite0 backbone, shipped weights, the training loop
+    pipeline    the StateEstimator
+    viz         overlays, report.html, scene.rrd
 """
 
 from __future__ import annotations
 
+import os
 from importlib.metadata import PackageNotFoundError, version
+
+# reclaim fetches nothing at run time: albumentations would otherwise ask PyPI for a newer
+# version at import (and wait for the network)
+os.environ.setdefault("NO_ALBUMENTATIONS_UPDATE", "1")
 
 try:
     __version__ = version("reclaim")

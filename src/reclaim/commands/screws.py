@@ -186,6 +186,7 @@ def train(
 def evaluate(
     synthetic: Annotated[int, typer.Option(help="render this many fresh drive scenes")] = 0,
     seed: Annotated[int, typer.Option(help="first seed of the rendered scenes")] = 900_000,
+    family: Annotated[str, typer.Option(help="rendered family: hdd (drives) or board (every head type)")] = "hdd",
     boxes: Annotated[Path | None, typer.Option(help="box list: 'path x0,y0,x1,y1,class ...' per line")] = None,
     coco: Annotated[Path | None, typer.Option(help="COCO JSON with screw boxes")] = None,
     images: Annotated[Path | None, typer.Option(help="image folder for --boxes/--coco")] = None,
@@ -205,8 +206,9 @@ def evaluate(
     det = ScrewDetector(cfg)
     results, curves = {}, {}
     if synthetic:
-        r = ev.evaluate_synthetic(det, range(seed, seed + synthetic), use_scale=not no_scale, progress=True)
-        curves["synthetic drives"] = r.pop("curve")
+        r = ev.evaluate_synthetic(det, range(seed, seed + synthetic), use_scale=not no_scale, family=family,
+                                  progress=True)
+        curves[f"synthetic {family}"] = r.pop("curve")
         results["synthetic"] = r
     sets = {}
     if boxes is not None:
@@ -230,7 +232,8 @@ def evaluate(
     for name, r in results.items():
         typer.echo(f"{name}: AP50 {r['ap50']:.3f} over {r['screws']} screws in {r['images']} images; "
                    f"candidate recall {r['candidate_recall']:.3f} (mean IoU {r['candidate_mean_iou']:.3f})"
-                   + (f"; type accuracy {r['type_accuracy']:.3f}; Acc_P {r['pipeline_accuracy']:.3f}"
+                   + (f"; type accuracy {r['type_accuracy']:.3f} (drive {r['drive_accuracy']:.3f}); "
+                      f"Acc_P {r['pipeline_accuracy']:.3f}"
                       if "type_accuracy" in r else ""))
     typer.echo(f"precision-recall picture: {out / 'pr.png'}; figures: {out / 'metrics.json'}")
 

@@ -240,7 +240,7 @@ def candidate_recall(cands: Any, truth: Boxes, *, iou: float = 0.5) -> tuple[int
 
 
 def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, int] = (1382, 986),
-                       use_scale: bool = True, progress: bool = False) -> dict[str, Any]:
+                       use_scale: bool = True, family: str = "hdd", progress: bool = False) -> dict[str, Any]:
     """Render fresh scenes and score a :class:`~reclaim.screws.ScrewDetector` on them.
 
     Returns AP50 of screw detection (class-agnostic), mean IoU of the matched detections, type
@@ -253,7 +253,7 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
     preds, truths = [], []
     hits = n_gt = 0
     c_iou: list[float] = []
-    type_ok = type_n = 0
+    type_ok = type_n = drive_ok = 0
     det_ious: list[float] = []
     seeds = list(seeds)
     it = seeds
@@ -262,7 +262,7 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
 
         it = tqdm(seeds, desc="evaluate screws", dynamic_ncols=True)
     for seed in it:
-        obs, truth = render_scene(np.random.default_rng(seed), "hdd", size=size, cloud=False)
+        obs, truth = render_scene(np.random.default_rng(seed), family, size=size, cloud=False)
         mpp = float(truth.metadata["mm_per_px_table"]) if use_scale else None
         t = Boxes.from_screws(truth.screws)
         cands = detector.candidates(obs.rgb, mm_per_px=mpp)
@@ -283,6 +283,8 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
                     det_ious.append(ov[i, j[i]])
                     type_n += 1
                     type_ok += int(p.labels[j[i]] == head_type(t.labels[i]).name)
+                    drive_ok += int(p.labels[j[i]] != "screw"
+                                    and head_type(p.labels[j[i]]).drive == head_type(t.labels[i]).drive)
     agn = average_precision(preds, truths)
     types = sorted({x for t in truths for x in t.labels})
     per_type = {k: average_precision(preds, truths, label=k)["ap"] for k in types}
@@ -292,7 +294,7 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
     return {"images": len(seeds), "screws": n_gt, "ap50": agn["ap"], "detections": agn["n_det"],
             "precision": prec_at, "recall": agn["tp"] / max(n_gt, 1),
             "mean_iou_detections": float(np.mean(det_ious)) if det_ious else 0.0,
-            "type_accuracy": type_acc, "candidate_recall": rec,
+            "type_accuracy": type_acc, "drive_accuracy": drive_ok / max(type_n, 1), "candidate_recall": rec,
             "candidate_mean_iou": float(sum(c_iou) / max(hits, 1)),
             "pipeline_accuracy": pipeline_accuracy(rec, agn["tp"] / max(hits, 1) if hits else 0.0, type_acc),
             "type_map50": float(np.mean(list(per_type.values()))) if per_type else 0.0,
