@@ -148,17 +148,27 @@ class ScrewConfig(BlockConfig):
         None, ge=0, le=1, description="weighted-mean screw score above which a candidate is a screw; "
         "None = the threshold chosen on validation data (model card)")
     type_threshold: float = Field(0.0, ge=0, le=1, description="minimum head-type confidence to report a type")
+    refine_passes: int = Field(
+        2, ge=1, le=4, description="classifier passes: later ones re-crop accepted screws on their refined circles")
+    candidates: Literal["hough", "heatmap", "fused"] = Field(
+        "hough", description="candidate source: Hough circles, the learned centre heatmap, or both (fused; "
+        "the heatmap needs weights: heatmap_weights)")
+    heatmap_weights: str | None = Field(None, description="centre-heatmap weights file; None = shipped")
+    heatmap_threshold: float | None = Field(
+        None, ge=0, le=1, description="heatmap peak threshold; None = the model card's")
 
 
 class ComponentConfig(BlockConfig):
     """Component instance segmentation (Mask R-CNN on EfficientNet-Lite FPN)."""
 
     enabled: bool = Field(True, description="run the component block")
-    family: Literal["hdd", "gpu", "auto"] = Field("hdd", description="device family (taxonomy)")
+    family: Literal["hdd", "gpu", "auto"] = Field(
+        "hdd", description="device family: keep only its taxonomy classes ('auto' keeps every class of the model)")
     score_threshold: float = Field(0.5, ge=0, le=1, description="minimum detection score")
-    mask_threshold: float = Field(0.5, ge=0, le=1, description="mask probability threshold")
-    internal_size: int = Field(640, gt=0, description="longest side the network sees (px)")
-    tile: bool = Field(False, description="tile the photo for small parts")
+    mask_threshold: float = Field(0.5, ge=0, le=1, description="mask probability threshold (pasted at full res)")
+    internal_size: int = Field(576, ge=64, le=2048,
+                               description="longest side the network sees (px); masks are pasted back at full res")
+    tile: bool = Field(False, description="also look at a 2x2 grid of overlapping tiles (small parts; ~5x slower)")
     max_detections: int = Field(100, gt=0, description="at most this many instances")
     weights: str | None = Field(None, description="weights file; None = shipped")
 

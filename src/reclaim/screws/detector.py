@@ -11,13 +11,15 @@ runs at a fixed scale, radii are reported in millimetres and the classifier can 
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
 from ..config import ScrewConfig
+from ..errors import ModelError
 from ..scene import Entities, Observation, Screw
 from .classify import Ensemble, Prediction, ScrewClassifier
-from .propose import Candidates, circle_iou, crop_candidates, find_candidates
+from .propose import Candidates, circle_iou, crop_candidates, find_candidates, merge_candidates
 from .types import NAMES, bit_for
 
 __all__ = ["ScrewDetector", "rig_mm_per_px", "nms_circles"]
@@ -73,9 +75,12 @@ class ScrewDetector:
         cfg: the screw configuration (Hough settings, thresholds, weights files).
         ensemble: an explicit ensemble (default: the files in ``cfg.weights`` with
             ``cfg.ensemble_weights``, or the shipped model).
+        heatmap: an explicit :class:`~reclaim.screws.heatmap.HeatmapProposer` (default: the
+            shipped centre heatmap when ``cfg.candidates`` is ``fused`` or ``heatmap``).
     """
 
-    def __init__(self, cfg: ScrewConfig | None = None, *, ensemble: Ensemble | None = None) -> None:
+    def __init__(self, cfg: ScrewConfig | None = None, *, ensemble: Ensemble | None = None,
+                 heatmap: Any = None) -> None:
         self.cfg = cfg or ScrewConfig()
         if ensemble is None:
             paths = self.cfg.weights or [None]
@@ -85,16 +90,41 @@ class ScrewDetector:
                 thr = float(members[0].card.get("threshold", 0.5))
             ensemble = Ensemble(members, self.cfg.ensemble_weights, thr)
         self.ensemble = ensemble
+        self.heatmap = heatmap
+        if heatmap is None and self.cfg.candidates != "hough":
+            from .heatmap import HeatmapProposer
+
+            try:
+                self.heatmap = HeatmapProposer.load(self.cfg.heatmap_weights, threshold=self.cfg.heatmap_threshold)
+            except ModelError:
+                if self.cfg.heatmap_weights is not None or self.cfg.candidates == "heatmap":
+                    raise
+                self.heatmap = None  # no shipped heatmap in this install: Hough alone
         self.timings: dict[str, float] = {}
 
     @property
     def version(self) -> str:
-        return self.ensemble.version
+        return self.ensemble.version + (f"+heatmap:{self.heatmap.version}" if self.heatmap is not None else "")
 
     def candidates(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
                    roi_xyxy: tuple[float, float, float, float] | None = None) -> Candidates:
-        """The candidate circles (Hough) in full-resolution pixels."""
-        return find_candidates(rgb, self.cfg, mm_per_px=mm_per_px, roi_xyxy=roi_xyxy)
+        """The candidate circles in full-resolution pixels: Hough, the heatmap's peaks, or both.
+
+        Fused, Hough's circles come first and a heatmap peak overlapping one (box IoU > 0.5) is
+        dropped; heatmap peaks outside the device region are dropped too.
+        """
+        src = self.cfg.candidates if self.heatmap is not None else "hough"
+        hough = find_candidates(rgb, self.cfg, mm_per_px=mm_per_px, roi_xyxy=roi_xyxy) if src != "heatmap" else None
+        if src == "hough":
+            return hough
+        heat = self.heatmap.propose(rgb, mm_per_px=mm_per_px)
+        roi = (hough.meta.get("roi_xyxy") if hough is not None else None) or roi_xyxy
+        if roi is not None and len(heat):
+            x0, y0, x1, y1 = roi
+            inside = ((heat.center_xy[:, 0] >= x0) & (heat.center_xy[:, 0] < x1)
+                      & (heat.center_xy[:, 1] >= y0) & (heat.center_xy[:, 1] < y1))
+            heat = heat[inside]
+        return heat if hough is None else merge_candidates(hough, heat)
 
     def score(self, rgb: np.ndarray, cands: Candidates, *, mm_per_px: float | None = None) -> Prediction:
         """One batched ensemble pass over the candidates' crops."""
@@ -129,7 +159,17 @@ class ScrewDetector:
         xy = cands.center_xy + pred.offset[:, :2] * r[:, None]
         rr = r * np.exp(np.clip(pred.offset[:, 2], -0.7, 0.7))
         is_screw = score >= self.ensemble.threshold
-        sel = np.flatnonzero(is_screw)
+        # second look: the accepted candidates cropped again on their refined circles, so the head
+        # type sees a better centre and scale (the sizes of one drive differ by ~15 %)
+        acc = np.flatnonzero(is_screw)
+        for _ in range(max(0, self.cfg.refine_passes - 1)):
+            if not len(acc):
+                break
+            again = self.score(rgb, Candidates(xy[acc], rr[acc], score[acc], cands.source[acc]), mm_per_px=mm_per_px)
+            types[acc] = again.type_probs
+            xy[acc] = xy[acc] + again.offset[:, :2] * rr[acc, None]
+            rr[acc] = rr[acc] * np.exp(np.clip(again.offset[:, 2], -0.3, 0.3))
+        sel = acc
         keep = sel[nms_circles(xy[sel], rr[sel], score[sel])] if len(sel) else sel
         if keep_all:
             rest = np.flatnonzero(~is_screw)
