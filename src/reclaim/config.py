@@ -219,6 +219,14 @@ class GapConfig(BlockConfig):
         True, description="threshold the median depth of each point's SOR neighbours, not its own (noise, "
         "reflections); False = the thesis' per-point depth")
     level_surface: bool = Field(True, description="fit a plane to the device rim and measure depth from it (tilt)")
+    surface: Literal["plane", "local", "auto"] = Field(
+        "auto", description="depth measured from the rim plane (the thesis), from the local surface (the closing "
+        "of the top envelope: multi-level devices), or auto: local when the plane makes one gap of the interior")
+    local_surface_radius_m: float = Field(
+        0.008, gt=0, description="local surface: radius of the closing disc (cavities up to ~2x as wide are gaps)")
+    local_min_volume_cm3: float = Field(
+        2.0, ge=0, description="local surface: smallest gap kept (inside corners the disc cannot reach make "
+        "slivers of up to ~2 cm3)")
     surface_band_m: float = Field(0.005, gt=0, description="width of the rim band that gives the surface plane (m)")
     roi_margin_m: float = Field(0.002, ge=0, description="automatic ROI: shrink the device footprint by this (m)")
     clustering: Literal["dbscan", "hdbscan", "kmeans"] = Field("dbscan", description="clustering of gap points")

@@ -93,15 +93,20 @@ def test_no_gaps_without_a_gap_mode(variant):
 def test_emptied_bay_is_dropped_by_the_volume_filter():
     sc = half_cloud(7311, "emptied")
     assert sc.gaps[0].volume_cm3 > 100
-    res = detect_gaps(sc.points)
+    res = detect_gaps(sc.points, surface="plane")  # the thesis' surface
     assert len(res.gaps) == 0
     assert res.bimodal
     big = [s for s in res.skipped if s.volume_cm3 is not None and s.volume_cm3 > 50]
     assert big and "outside [0.1, 50]" in big[0].reason
     assert big[0].volume_cm3 == pytest.approx(sc.gaps[0].volume_cm3, rel=0.15)
     # with the filter opened up it is reported
-    res2 = detect_gaps(sc.points, max_volume_cm3=1000.0)
+    res2 = detect_gaps(sc.points, max_volume_cm3=1000.0, surface="plane")
     assert len(res2.gaps) == 1
+    # by default the interior is measured against the local surface instead: no gap is the whole bay
+    res3 = detect_gaps(sc.points)
+    assert res3.surface_mode == "local" and all(g.volume_cm3 < 5 for g in res3.gaps)
+    assert any(s.volume_cm3 is not None and s.volume_cm3 < 2 for s in res3.skipped)  # corner slivers
+    assert any("local surface" in w for w in res3.warnings)
 
 
 def test_nan_and_inf_points_are_dropped_counted_and_indices_kept():

@@ -16,6 +16,7 @@ their reasons, warnings, timings).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -84,6 +85,8 @@ class GapResult:
         skipped: clusters dropped, with reasons.
         warnings: what went wrong or was assumed.
         timings: seconds per stage and ``total``.
+        surface_mode: ``plane`` (the thesis' surface) or ``local`` (the local surface of a
+            multi-level device).
     """
 
     gaps: Entities
@@ -107,6 +110,7 @@ class GapResult:
     skipped: tuple[SkippedCluster, ...] = ()
     warnings: tuple[str, ...] = ()
     timings: dict[str, float] = field(default_factory=dict)
+    surface_mode: str = "plane"
 
     def __len__(self) -> int:
         return len(self.gaps)
@@ -128,7 +132,7 @@ class GapResult:
             "roi": None if self.roi is None else [_num(v) for v in self.roi],
             "tilt_deg": self.tilt_deg, "sor_k": self.sor_k,
             "skipped": [s.to_dict() for s in self.skipped], "warnings": list(self.warnings),
-            "timings": {k: float(v) for k, v in self.timings.items()},
+            "timings": {k: float(v) for k, v in self.timings.items()}, "surface_mode": self.surface_mode,
         }
 
 
@@ -163,7 +167,24 @@ class GapDetector:
         self.config = cfg
 
     def detect(self, cloud: np.ndarray | Observation) -> GapResult:
-        """Find the gaps in ``cloud``: (N, 3) points (m) or an Observation with a cloud."""
+        """Find the gaps in ``cloud``: (N, 3) points (m) or an Observation with a cloud.
+
+        With ``surface="auto"`` (the default) the thesis' plane surface is tried first; when it
+        finds a "gap" above the volume filter (the whole interior of a multi-level device below
+        its rim), the gaps are measured again against the local surface
+        (:class:`~reclaim.gaps.surface.LocalSurface`).
+        """
+        mode = self.config.surface
+        res = self._detect(cloud, local=mode == "local")
+        too_big = any(s.volume_cm3 is not None and s.volume_cm3 > self.config.max_volume_cm3 for s in res.skipped)
+        if mode == "auto" and too_big:
+            local = self._detect(cloud, local=True)
+            note = (f"multi-level device: the plane surface made its interior one gap above "
+                    f"{self.config.max_volume_cm3:g} cm3; gaps measured against the local surface")
+            return dataclasses.replace(local, warnings=(*local.warnings, note), surface_mode="local")
+        return dataclasses.replace(res, surface_mode="local" if mode == "local" else "plane")
+
+    def _detect(self, cloud: np.ndarray | Observation, *, local: bool) -> GapResult:
         cfg = self.config
         t_start = time.perf_counter()
         timings: dict[str, float] = {}
@@ -249,6 +270,11 @@ class GapDetector:
             warnings.append("no points left after outlier removal: no gaps")
             return finish()
         plane = fit_surface(L[band, :2], L[band, 2], level=cfg.level_surface)
+        if local:
+            from .surface import LocalSurface
+
+            plane = LocalSurface.fit(W[keep_w, :2], W[keep_w, 2], cell=cfg.voxel_size_m or cfg.grid_cell_m,
+                                     radius_m=cfg.local_surface_radius_m, noise=plane.noise)
         dW = W[:, 2] - plane.tilt(W[:, 0], W[:, 1])
         dP = L[:, 2] - plane.tilt(L[:, 0], L[:, 1])
         diag["tilt_deg"] = plane.tilt_deg
@@ -341,9 +367,10 @@ class GapDetector:
                 skipped.append(SkippedCluster(int(c), len(ci), f"too shallow: {depth_m * 1e3:.2f} mm deep "
                                               f"(< {cfg.min_gap_depth_m * 1e3:.2f} mm)", vol_cm3, tuple(center)))
                 continue
-            if not (cfg.min_volume_cm3 <= vol_cm3 <= cfg.max_volume_cm3):
+            vmin = max(cfg.min_volume_cm3, cfg.local_min_volume_cm3) if local else cfg.min_volume_cm3
+            if not (vmin <= vol_cm3 <= cfg.max_volume_cm3):
                 skipped.append(SkippedCluster(int(c), len(ci), f"volume {vol_cm3:.3g} cm3 outside "
-                                              f"[{cfg.min_volume_cm3:g}, {cfg.max_volume_cm3:g}]",
+                                              f"[{vmin:g}, {cfg.max_volume_cm3:g}]",
                                               vol_cm3, tuple(center)))
                 continue
             gap = self._gap(ci, Q, S, plane, ax, hull, integ, verts, center, vol_cm3, depth_m,
