@@ -10,7 +10,7 @@ def test_local_surface_finds_the_rendered_cavities():
     base = int(np.random.SeedSequence().entropy % 100_000) + 5_000_000
     found = total = 0
     vol_ratio = []
-    for seed in range(base, base + 3):
+    for seed in range(base, base + 4):
         obs, truth = render_scene(np.random.default_rng(seed), size=(691, 493), stage="lid_off")
         if not len(truth.gaps):
             continue
