@@ -130,7 +130,7 @@ class ScrewConfig(BlockConfig):
     param2: float | None = Field(
         None, gt=0, description="accumulator votes (gradient; None: 30) or circle perfectness 0..1 (ALT; None: 0.7)")
     min_radius_px: int = Field(8, ge=0, description="smallest head radius (px), unless given in mm")
-    max_radius_px: int = Field(60, ge=0, description="largest head radius (px), unless given in mm")
+    max_radius_px: int = Field(80, ge=0, description="largest head radius (px at the working scale), unless in mm")
     min_radius_mm: float | None = Field(None, gt=0, description="smallest head radius in mm (uses the calibration)")
     max_radius_mm: float | None = Field(None, gt=0, description="largest head radius in mm (uses the calibration)")
     work_width_px: int = Field(1600, gt=0, description="widest image the Hough runs at (the photo is scaled down)")
@@ -139,7 +139,9 @@ class ScrewConfig(BlockConfig):
     max_candidates: int = Field(400, gt=0, description="at most this many Hough circles per image")
     blur_ksize: int = Field(5, ge=1, description="median blur kernel before Hough (odd)")
     roi_xyxy: list[float] | None = Field(None, description="device region [x0, y0, x1, y1] px; None = whole image")
-    auto_roi: bool = Field(True, description="find the device region automatically when roi_xyxy is None")
+    auto_roi: bool = Field(
+        False, description="find the device region automatically when roi_xyxy is None (off by default: on "
+        "renders it cut screws off in 1 drive of 4 while removing 1 candidate per image)")
     weights: list[str] | None = Field(
         None, description="weights files of the classifier ensemble's members; None = the shipped model")
     ensemble_weights: list[float] | None = Field(

@@ -1,0 +1,78 @@
+"""The shipped screw model on scenes rendered fresh (seeds never trained on), and the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+from reclaim.cli import main
+from reclaim.eval.screws import evaluate_synthetic
+from reclaim.io.images import write_image
+from reclaim.screws import ScrewDetector
+from reclaim.synth import render_scene
+
+
+def _fresh_seeds(n: int) -> list[int]:
+    base = int(np.random.SeedSequence().entropy % 1_000_000) + 2_000_000  # outside every training range
+    return list(range(base, base + n))
+
+
+@pytest.fixture(scope="module")
+def detector():
+    return ScrewDetector()
+
+
+def test_shipped_model_on_fresh_drives(detector):
+    r = evaluate_synthetic(detector, _fresh_seeds(6))
+    if r["screws"] == 0:
+        pytest.skip("no visible screws in these renders")
+    # measured on 50 drives (three sets of 15-20): candidate recall 0.89-0.98, AP50 0.89-0.95,
+    # drive 0.95-1.0, type 0.65-0.71, IoU 0.85; six drives vary more
+    assert r["candidate_recall"] >= 0.70
+    assert r["ap50"] >= 0.70
+    assert r["drive_accuracy"] >= 0.70
+    assert r["type_accuracy"] >= 0.25  # sizes within a drive are the weak part (0.65-0.71 on 50 drives)
+    assert r["mean_iou_detections"] > 0.80
+
+
+def test_cli_json_fields(tmp_path, capsys, detector):
+    obs, truth = render_scene(np.random.default_rng(_fresh_seeds(1)[0]), "board", cloud=False)
+    img = tmp_path / "board.png"
+    write_image(img, obs.rgb)
+    mpp = truth.metadata["mm_per_px_table"]
+    assert main(["screws", str(img), "--json", "--mm-per-px", str(mpp)]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert isinstance(got, list) and got
+    names = {"torx6", "torx7", "torx8", "torx9", "allen2.5", "allen2.75", "allen4", "slotted4", "slotted6.5",
+             "slotted10", "phillips1", "phillips2"}
+    for s in got:
+        assert set(s) >= {"center", "radius", "score", "type", "type_score", "bit"}
+        assert s["type"] in names and 0 <= s["score"] <= 1 and len(s["center"]) == 2
+    # the true screws are found, with the right kind of bit (and, less often, the right size)
+    from reclaim.screws.types import head_type
+
+    true = [t for t in truth.screws if t.label == "screw"]
+    found = drive = bit = 0
+    for t in true:
+        d = [np.hypot(s["center"][0] - t.center_xy[0], s["center"][1] - t.center_xy[1]) for s in got]
+        j = int(np.argmin(d))
+        if d[j] < 0.5 * t.radius_px:
+            found += 1
+            drive += head_type(got[j]["head_type"]).drive == head_type(t.head_type).drive
+            bit += got[j]["bit"] == t.bit
+    assert found >= 0.9 * len(true)
+    assert drive >= 0.75 * found
+    assert bit >= 0.3 * found  # type accuracy on boards is ~0.6
+
+
+def test_collect_writes_crops_and_index(tmp_path, capsys):
+    obs, _ = render_scene(np.random.default_rng(_fresh_seeds(1)[0]), size=(691, 493), cloud=False)
+    img = tmp_path / "drive.png"
+    write_image(img, obs.rgb)
+    out = tmp_path / "crops"
+    assert main(["collect", str(img), "--out", str(out)]) == 0
+    rows = (out / "index.csv").read_text().splitlines()
+    crops = list((out / "unlabelled").glob("*.png"))
+    assert len(rows) == len(crops) + 1 and crops
+    assert rows[0].startswith("file,image,x,y,radius")
+    assert main(["collect", str(tmp_path / "nothing.png"), "--out", str(out)]) == 2
