@@ -23,6 +23,7 @@ _WHERE = {
     "HEAD_TYPES": "screwheads", "HEAD_TYPE_NAMES": "screwheads", "HeadType": "screwheads",
     "ARTEFACT_KINDS": "screwheads", "HDD_CLASSES": "hdd", "HDD_STAGES": "hdd",
     "make_drive_cloud": "clouds", "SyntheticCloud": "clouds",
+    "render_wire_scene": "wires", "WIRE_BASES": "wires", "BOARD_STAGES": "board",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _WHERE)

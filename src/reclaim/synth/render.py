@@ -26,7 +26,7 @@ from .hdd import HDD_STAGES, HDDBuild, build_hdd
 from .materials import BACKGROUNDS, Lighting, background, camera_effects, random_lighting, room_environment, shade
 from .scene2d import Canvas, GapRegion, Projector, find_gaps
 
-__all__ = ["Rendered", "render", "render_scene", "FAMILIES", "STAGES", "LIGHTINGS"]
+__all__ = ["Rendered", "render", "render_scene", "camera_and_pose", "FAMILIES", "STAGES", "LIGHTINGS"]
 
 #: "hdd": hard drives; "board": a screw board with every head type and artefact (for the screw classifiers)
 FAMILIES = ("hdd", "board")
@@ -82,7 +82,7 @@ def _check(family: str, size: Any, stage: str | None, lighting: str | None, bg: 
     return W, H
 
 
-def _camera_and_pose(rng: np.random.Generator, W: int, H: int, L: float, Wd: float, fill: float) -> Projector:
+def camera_and_pose(rng: np.random.Generator, W: int, H: int, L: float, Wd: float, fill: float) -> Projector:
     z = float(rng.uniform(0.45, 0.8))
     r = rng.random()
     if r < 0.55:
@@ -326,7 +326,7 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
             raise InputError(f"form_factor: expected '3.5' or '2.5', found {ff!r}")
         L, Wd = (147.0, 101.6) if ff == "3.5" else (100.0, 69.85)
         fill = float(rng.uniform(0.7, 0.97) if ff == "3.5" else rng.uniform(0.5, 0.8))
-    proj = _camera_and_pose(rng, W, H, L, Wd, fill)
+    proj = camera_and_pose(rng, W, H, L, Wd, fill)
     bg = background_kind or str(rng.choice(BACKGROUNDS, p=[0.5, 0.3, 0.2]))
     alb, gl, mr = background(rng, H, W, kind=bg, px_per_mm=proj.px_per_mm(0.0))
     canvas = Canvas(proj, alb, gl, mr)

@@ -1,0 +1,92 @@
+"""Inference: masks pasted back at full resolution, entities consistent with their masks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reclaim.components.segmenter import paste_masks
+
+from .helpers import untrained_model_file
+
+
+def test_paste_full_box_fills_the_box_at_high_resolution():
+    probs = np.ones((1, 28, 28), np.float32)
+    box = np.array([[1000.0, 500.0, 3000.0, 1700.0]])
+    (crop, (x0, y0)), = paste_masks(probs, box, (3288, 4608))
+    full = np.zeros((3288, 4608), bool)
+    full[y0:y0 + crop.shape[0], x0:x0 + crop.shape[1]] = crop
+    ys, xs = np.nonzero(full)
+    # the padded border spreads the edge over about one 28th of the box
+    assert abs(xs.min() - 1000) <= 2000 / 28 and abs(xs.max() + 1 - 3000) <= 2000 / 28
+    assert abs(ys.min() - 500) <= 1200 / 28 and abs(ys.max() + 1 - 1700) <= 1200 / 28
+    assert full[550:1650, 1050:2950].all()
+    assert not full[:400].any() and not full[:, 3100:].any()
+
+
+def test_paste_half_mask_and_clipping():
+    probs = np.zeros((2, 28, 28), np.float32)
+    probs[0, :, :14] = 1.0  # left half
+    probs[1] = 1.0
+    boxes = np.array([[100.0, 100.0, 200.0, 200.0], [-50.0, -40.0, 30.0, 20.0]])
+    (a, (ax, ay)), (b, (bx, by)) = paste_masks(probs, boxes, (300, 400))
+    left = np.zeros((300, 400), bool)
+    left[ay:ay + a.shape[0], ax:ax + a.shape[1]] = a
+    assert left[110:190, 105:145].all() and not left[110:190, 155:200].any()
+    assert (bx, by) == (0, 0) and b.shape[0] <= 25 and b.shape[1] <= 36 and b.any()
+    assert paste_masks(np.zeros((0, 28, 28)), np.zeros((0, 4)), (10, 10)) == []
+
+
+@pytest.fixture(scope="module")
+def untrained(tmp_path_factory):
+    pytest.importorskip("torch")
+    from reclaim.components import ComponentSegmenter
+    from reclaim.config import ComponentConfig
+
+    path = untrained_model_file(tmp_path_factory.mktemp("m") / "untrained.safetensors")
+    cfg = ComponentConfig().model_copy(update={"score_threshold": 0.0, "internal_size": 256})
+    return ComponentSegmenter(cfg, weights=path)
+
+
+def test_segment_gives_full_resolution_components(untrained):
+    rng = np.random.default_rng(3)
+    rgb = rng.integers(0, 255, (410, 600, 3), dtype=np.uint8)
+    det = untrained.detect(rgb)
+    assert det["masks"].shape[1:] == (410, 600)
+    assert len(det["boxes"]) == len(det["scores"]) == len(det["labels"]) == len(det["masks"])
+    comps = untrained.segment(rgb)
+    assert len(comps) > 0  # an untrained head still proposes boxes above score 0.05
+    assert len(untrained.version) == 12
+    for c in comps:
+        assert c.mask.shape == (410, 600) and c.mask.dtype == bool
+        ys, xs = np.nonzero(c.mask)
+        assert c.area_px == len(xs)
+        np.testing.assert_array_equal(c.bbox_xyxy, [xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])
+        np.testing.assert_allclose(c.center_xy, [xs.mean(), ys.mean()])
+        assert c.label in untrained.classes and 0 <= c.score <= 1
+
+
+def test_bad_input_and_missing_weights(untrained, tmp_path):
+    from reclaim.components import ComponentSegmenter
+    from reclaim.errors import ModelError, ShapeError
+
+    with pytest.raises(ShapeError, match=r"image: expected \(H, W, 3\) uint8 RGB"):
+        untrained.segment(np.zeros((20, 30), np.uint8))
+    with pytest.raises(ShapeError):
+        untrained.segment(np.zeros((20, 30, 3), np.float32))
+    with pytest.raises(ModelError, match="weights file not found"):
+        ComponentSegmenter(weights=tmp_path / "none.safetensors")
+
+
+def test_tiled_detection_merges_into_full_resolution(untrained):
+    from reclaim.components import ComponentSegmenter
+
+    cfg = untrained.config.model_copy(update={"tile": True, "max_detections": 20, "internal_size": 128,
+                                              "score_threshold": 0.06})
+    tiled = ComponentSegmenter(cfg, model=(untrained.model, untrained.card))
+    rgb = np.random.default_rng(4).integers(0, 255, (150, 210, 3), dtype=np.uint8)
+    comps = tiled.segment(rgb)
+    assert 0 < len(comps) <= 20
+    assert all(c.mask.shape == (150, 210) for c in comps)
+    scores = [c.score for c in comps]
+    assert scores == sorted(scores, reverse=True)

@@ -1,0 +1,47 @@
+"""Training data sampling (fast) and a training smoke test with resume (slow)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reclaim.synth.wires import render_wire_scene
+from reclaim.wires.dataset import list_samples, write_sample
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("wiredata")
+    for i in range(3):
+        rgb, w, d, _ = render_wire_scene(np.random.default_rng([31, i]), size=(160, 120), n_wires=2)
+        write_sample(root, f"s{i}", rgb, w, d)
+    return root
+
+
+def test_crop_sampler_deterministic_and_aligned(data):
+    from reclaim.wires.train import CropSampler
+
+    sm = CropSampler(list_samples(data), crop=64)
+    a = [sm.sample(np.random.default_rng([5, i])) for i in range(4)]
+    b = [sm.sample(np.random.default_rng([5, i])) for i in range(4)]
+    for (x, m, d), (y, n, e) in zip(a, b, strict=True):
+        assert x.shape == (64, 64, 3) and m.shape == d.shape == (64, 64)
+        assert np.array_equal(x, y) and np.array_equal(m, n) and np.array_equal(d, e)
+        assert not (m.astype(bool) & d.astype(bool)).any()
+
+
+@pytest.mark.slow
+def test_train_smoke_resume_and_load(data, tmp_path):
+    pytest.importorskip("torch")
+    from reclaim.config import WireConfig
+    from reclaim.wires import WireSegmenter
+    from reclaim.wires.train import train_wires
+
+    out = tmp_path / "model"
+    r1 = train_wires(data, out, epochs=1, steps_per_epoch=2, batch_size=2, crop=64, val_scenes=0, progress=False)
+    assert len(r1["history"]) == 1 and (out / "wires.safetensors").is_file() and (out / "last.ckpt").is_file()
+    r2 = train_wires(data, out, epochs=2, steps_per_epoch=2, batch_size=2, crop=64, val_scenes=0, progress=False)
+    assert r2["resumed_from"] == "epoch 1 step 0" and len(r2["history"]) == 2
+    seg = WireSegmenter(WireConfig(weights=str(out / "wires.safetensors"), work_long_side=64), threads=1)
+    assert seg.card["training"]["epochs_done"] == 2
+    assert seg.predict_mask(np.zeros((48, 64, 3), np.uint8)).shape == (48, 64)
