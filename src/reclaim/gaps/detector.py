@@ -171,20 +171,17 @@ class GapDetector:
 
         With ``surface="auto"`` (the default) the thesis' plane surface is tried first; when it
         finds a "gap" above the volume filter (the whole interior of a multi-level device below
-        its rim) or none at all, the gaps are measured again against the local surface
-        (:class:`~reclaim.gaps.surface.LocalSurface`), kept when it finds gaps.
+        its rim), the gaps are measured again against the local surface
+        (:class:`~reclaim.gaps.surface.LocalSurface`). (Also trying it when the plane finds
+        nothing put gaps in the wrong places on drives that fill the image.)
         """
         mode = self.config.surface
         res = self._detect(cloud, local=mode == "local")
         too_big = any(s.volume_cm3 is not None and s.volume_cm3 > self.config.max_volume_cm3 for s in res.skipped)
-        if mode == "auto" and (too_big or len(res.gaps) == 0):
+        if mode == "auto" and too_big:
             local = self._detect(cloud, local=True)
-            if not too_big and len(local.gaps) == 0:
-                return dataclasses.replace(res, surface_mode="plane")
-            note = ("multi-level device: " + (f"the plane surface made its interior one gap above "
-                                              f"{self.config.max_volume_cm3:g} cm3" if too_big
-                                              else "no gaps below the plane surface")
-                    + "; gaps measured against the local surface")
+            note = (f"multi-level device: the plane surface made its interior one gap above "
+                    f"{self.config.max_volume_cm3:g} cm3; gaps measured against the local surface")
             return dataclasses.replace(local, warnings=(*local.warnings, note), surface_mode="local")
         return dataclasses.replace(res, surface_mode="local" if mode == "local" else "plane")
 
