@@ -73,6 +73,11 @@ def test_demo_runs(tmp_path, capsys):
     summary = json.loads((tmp_path / "demo.json").read_text())
     assert summary["steps"]["scene model"]["status"] == "ok"
     assert all(s["status"] in ("ok", "skipped") for s in summary["steps"].values())
+    # the rendered drive analysed with the shipped models
+    a = summary["steps"]["analyze"]
+    assert a["status"] == "ok" and a["components"] >= 3 and a["screws"] >= 1
+    for f in ("scene.json", "overlay.png", "report.html", "report.txt"):
+        assert (tmp_path / f).is_file()
 
 
 def test_console_script_does_not_import_torch():
