@@ -314,8 +314,10 @@ def test_via_round_trip(tmp_path, seed, project):
         assert a.replace(mask=None) == b.replace(mask=None)
         if b.mask is not None:  # simply-connected wire masks come back exactly
             np.testing.assert_array_equal(a.mask, ndimage.binary_fill_holes(b.mask))
-    assert len(back.components) == len(scene.components)
-    for a, b in zip(back.components, scene.components, strict=True):
+    # VIA has no empty regions: a component whose mask is empty is left out
+    kept = [c for c in scene.components if c.mask is None or c.mask.any()]
+    assert len(back.components) == len(kept)
+    for a, b in zip(back.components, kept, strict=True):
         if b.mask is None:
             assert a == b
             continue

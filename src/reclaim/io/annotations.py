@@ -1668,7 +1668,8 @@ def write_via(path: PathLike, scenes: Any, *, project: bool = True,
     boundary pixels; holes are lost), screws circles, wire skeletons polylines, box-only
     components rects. Each region's attributes hold ``label``, ``kind``, ``id``, ``score``
     and the entity's other fields (arrays as JSON text); regions of one entity share its
-    ``id``. File attributes hold the image ``width`` and ``height``.
+    ``id``. File attributes hold the image ``width`` and ``height``. VIA has no empty regions:
+    a component whose mask is empty is left out (COCO keeps it).
 
     Args:
         path: output file.
