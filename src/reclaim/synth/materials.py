@@ -58,7 +58,8 @@ def value_noise(rng: np.random.Generator, h: int, w: int, *, cell: float, octave
 
     Args:
         rng: the random generator.
-        h, w: output size in pixels.
+        h: output height in pixels.
+        w: output width in pixels.
         cell: size in pixels of the coarsest feature.
         octaves: number of octaves, each half the cell size of the previous one.
         persistence: amplitude ratio between successive octaves.
@@ -114,8 +115,10 @@ def rings(rng: np.random.Generator, radius_px: np.ndarray, *, period_px: float, 
     """Concentric machining marks as a function of the radius (a 1-D noise looked up by radius).
 
     Args:
+        rng: the random generator.
         radius_px: (h, w) distance of each pixel from the centre, in pixels.
         period_px: typical ring spacing in pixels.
+        n: largest number of rings in the lookup table.
 
     Returns:
         (h, w) float32, mean about 0.
@@ -196,7 +199,8 @@ def material_patch(rng: np.random.Generator, name: str, h: int, w: int, *, px_pe
     Args:
         rng: random generator (texture and colour jitter).
         name: a key of :data:`MATERIALS`.
-        h, w: patch size in pixels.
+        h: patch height in pixels.
+        w: patch width in pixels.
         px_per_mm: image scale, so that textures have a physical size.
         angle_rad: brushing direction in the image.
         center_xy: centre of concentric textures (patch pixels), default the patch centre.
@@ -257,6 +261,9 @@ def background(rng: np.random.Generator, h: int, w: int, *, kind: str, px_per_mm
     """A table surface: albedo (h, w, 3), gloss (h, w), mirror (h, w), all float32.
 
     Args:
+        rng: the random generator.
+        h: height in pixels.
+        w: width in pixels.
         kind: ``"wood"`` (planks with grain), ``"mat"`` (rubber / ESD mat, optional grid) or
             ``"steel"`` (brushed steel sheet).
         px_per_mm: image scale at the table, so that the grain has a physical size.
@@ -601,6 +608,7 @@ def camera_effects(rng: np.random.Generator, radiance: np.ndarray, *, light: Lig
     """Turn radiance into the camera's 8-bit RGB image.
 
     Args:
+        rng: the random generator (noise, JPEG).
         radiance: (H, W, 3) float32 from :func:`shade` (overwritten).
         light: for the residual white-balance cast.
         exposure: gain before clipping.

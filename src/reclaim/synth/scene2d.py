@@ -311,7 +311,8 @@ def find_gaps(height: np.ndarray, proj: Projector, *, closing_mm: float = 8.0, m
         proj: the camera (intrinsics and height).
         closing_mm: radius of the closing disc: cavities up to about twice as wide are found.
         min_depth_mm: shallower dips are not cavities.
-        min_volume_cm3, max_volume_cm3: keep cavities within this volume range.
+        min_volume_cm3: smallest cavity kept (cm3).
+        max_volume_cm3: largest cavity kept (cm3).
         grid_mm: grid spacing of the closing.
 
     Returns:

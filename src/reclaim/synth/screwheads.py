@@ -104,7 +104,8 @@ def recess_sdf(ht: HeadType, a: np.ndarray, b: np.ndarray, *, head_radius_mm: fl
 
     Args:
         ht: the head type.
-        a, b: (h, w) float32 coordinates (mm) in the screw's rotated frame, origin at the axis.
+        a: (h, w) float32 first coordinate (mm) in the screw's rotated frame, origin at the axis.
+        b: (h, w) float32 second coordinate (mm), same frame.
         head_radius_mm: the head radius (a slot runs across the whole head).
     """
     rho = np.sqrt(a * a + b * b)
@@ -189,7 +190,11 @@ def screw_layer(canvas: Canvas, rng: np.random.Generator, *, name: str, center_p
         center_px: head centre (x, y) in image pixels.
         seat_h_m: height (m) of the surface the screw sits on.
         head_type: a key of :data:`HEAD_TYPES`.
-        style, finish, head_diameter_mm, angle_rad, dirt: drawn from ``rng`` when None.
+        style: head style (drawn from ``rng`` when None, as the next four).
+        finish: finish.
+        head_diameter_mm: head diameter (mm).
+        angle_rad: rotation of the drive.
+        dirt: amount of dirt.
 
     Returns:
         The layer; its ``meta`` holds head_type, bit, style, finish, radius_px, radius_mm,
