@@ -23,17 +23,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _common import peak_rss_mb
 
 from reclaim.pipeline import StateEstimator
 from reclaim.synth import render_scene
-
-
-def _peak_mb() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmHWM"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
 
 
 def _render(W: int, H: int, path: Path) -> None:
@@ -63,7 +56,7 @@ def main() -> None:
         out[f"blocks_{key}"] = {k: round(v, 3) for k, v in last.timings.items()}
         out["cloud_points"] = int(len(obs.cloud))
         out["warnings"] = sorted({w.split(":")[0] + ": " + w.split(":")[1][:60] for w in last.warnings})
-    out["peak_rss_mb"] = round(_peak_mb(), 1)
+    out["peak_rss_mb"] = round(peak_rss_mb(), 1)
     print(json.dumps(out))
 
 

@@ -18,17 +18,10 @@ import statistics
 import time
 
 import numpy as np
+from _common import peak_rss_mb
 
 from reclaim.screws import ScrewDetector
 from reclaim.synth import render_scene
-
-
-def _peak_mb() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmHWM"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
 
 
 def _time(det, rgb, mpp, n=5):
@@ -56,7 +49,7 @@ def main() -> None:
             out["candidates_s"] = round(parts["candidates"], 3)
             out["classify_s"] = round(parts["classify"], 3)
             out["n_candidates"] = int(parts["n_candidates"])
-    out["peak_rss_mb"] = round(_peak_mb(), 1)
+    out["peak_rss_mb"] = round(peak_rss_mb(), 1)
     print(json.dumps(out))
 
 

@@ -19,17 +19,7 @@ import time
 
 import cv2
 import numpy as np
-
-
-def _peak_rss_mb() -> float | None:
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return round(int(line.split()[1]) / 1024.0, 1)
-    except OSError:
-        return None
-    return None
+from _common import peak_rss_mb
 
 
 def main() -> None:
@@ -62,7 +52,7 @@ def main() -> None:
         out[f"time_{w}x{h}_s"] = round(statistics.median(tt), 3)
         out[f"predict_{w}x{h}_s"] = round(statistics.median(tp), 3)
         out[f"segments_{w}x{h}"] = n
-    out["peak_rss_mb"] = _peak_rss_mb()
+    out["peak_rss_mb"] = round(peak_rss_mb(), 1)
     print(json.dumps(out))
 
 

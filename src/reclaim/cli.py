@@ -8,7 +8,6 @@ the commands, so ``reclaim --help`` starts fast.
 
 from __future__ import annotations
 
-import importlib
 import json
 import sys
 from pathlib import Path
@@ -180,15 +179,12 @@ def demo(
 
 
 def _register_commands() -> None:
+    from .commands._common import optional_module
+
     for name in COMMANDS:
-        modname = f"reclaim.commands.{name}"
-        try:
-            mod = importlib.import_module(modname)
-        except ModuleNotFoundError as exc:
-            if exc.name == modname:
-                continue  # that task has no command yet
-            raise
-        mod.register(app)
+        mod = optional_module(f"reclaim.commands.{name}")
+        if mod is not None:  # None: that block has no command in this install
+            mod.register(app)
 
 
 _register_commands()

@@ -7,7 +7,20 @@ import importlib
 import typer
 from typer.core import TyperGroup
 
-__all__ = ["default_group", "block_subcommands"]
+__all__ = ["default_group", "block_subcommands", "optional_module"]
+
+
+def optional_module(modname: str):
+    """Import ``modname``, or None when that module itself is missing from this install.
+
+    An import error from inside the module (a broken dependency) is raised, not hidden.
+    """
+    try:
+        return importlib.import_module(modname)
+    except ModuleNotFoundError as exc:
+        if exc.name == modname:
+            return None
+        raise
 
 
 def default_group(default: str) -> type[TyperGroup]:
@@ -35,14 +48,8 @@ def block_subcommands(app: typer.Typer, verb: str, attr: str, blocks: tuple[str,
     """
     sub = typer.Typer(no_args_is_help=True, rich_markup_mode=None, help=help_text)
     for block in blocks:
-        modname = f"reclaim.commands.{block}"
-        try:
-            mod = importlib.import_module(modname)
-        except ModuleNotFoundError as exc:
-            if exc.name == modname:
-                continue
-            raise
-        fn = getattr(mod, attr, None)
+        mod = optional_module(f"reclaim.commands.{block}")
+        fn = getattr(mod, attr, None) if mod is not None else None
         if fn is not None:
             sub.command(block, help=(fn.__doc__ or "").strip().split("\n")[0] or None)(fn)
     app.add_typer(sub, name=verb)

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, require
+from ..screws.propose import box_iou
 
 __all__ = ["Boxes", "voc_ap", "match_detections", "average_precision", "read_box_lines", "read_yolo_folder",
            "read_coco_boxes", "pipeline_accuracy", "pr_picture", "evaluate_synthetic", "evaluate_real", "box_iou"]
@@ -51,17 +52,6 @@ class Boxes:
         return cls(np.array([x.bbox_xyxy for x in s]).reshape(-1, 4),
                    np.array([x.head_type or x.label for x in s], dtype=object),
                    np.array([x.score for x in s], float))
-
-
-def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N, M) IoU of xyxy boxes."""
-    a, b = np.asarray(a, float).reshape(-1, 4), np.asarray(b, float).reshape(-1, 4)
-    lt = np.maximum(a[:, None, :2], b[None, :, :2])
-    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
-    aa = np.prod(a[:, 2:] - a[:, :2], axis=1)
-    ab = np.prod(b[:, 2:] - b[:, :2], axis=1)
-    return inter / np.maximum(aa[:, None] + ab[None, :] - inter, 1e-12)
 
 
 def voc_ap(recall: np.ndarray, precision: np.ndarray) -> float:

@@ -25,7 +25,8 @@ import numpy as np
 from ..config import ScrewConfig
 from ..errors import ConfigError, ShapeError
 
-__all__ = ["Candidates", "find_candidates", "crop_candidates", "device_roi", "circle_iou", "merge_candidates"]
+__all__ = ["Candidates", "find_candidates", "crop_candidates", "device_roi", "box_iou", "circle_iou",
+           "merge_candidates"]
 
 
 @dataclass
@@ -211,18 +212,22 @@ def crop_candidates(rgb: np.ndarray, center_xy: np.ndarray, radius: np.ndarray, 
     return out
 
 
-def circle_iou(a_xy: np.ndarray, a_r: np.ndarray, b_xy: np.ndarray, b_r: np.ndarray) -> np.ndarray:
-    """(N, M) IoU of the circles' bounding boxes (the VOC criterion the thesis' AP uses)."""
-    a_xy, b_xy = np.asarray(a_xy, float).reshape(-1, 2), np.asarray(b_xy, float).reshape(-1, 2)
-    a_r, b_r = np.asarray(a_r, float).reshape(-1), np.asarray(b_r, float).reshape(-1)
-    a = np.hstack([a_xy - a_r[:, None], a_xy + a_r[:, None]])
-    b = np.hstack([b_xy - b_r[:, None], b_xy + b_r[:, None]])
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, M) IoU of xyxy boxes."""
+    a, b = np.asarray(a, float).reshape(-1, 4), np.asarray(b, float).reshape(-1, 4)
     lt = np.maximum(a[:, None, :2], b[None, :, :2])
     rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
     inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
     area_a = np.prod(a[:, 2:] - a[:, :2], axis=1)
     area_b = np.prod(b[:, 2:] - b[:, :2], axis=1)
     return inter / np.maximum(area_a[:, None] + area_b[None, :] - inter, 1e-12)
+
+
+def circle_iou(a_xy: np.ndarray, a_r: np.ndarray, b_xy: np.ndarray, b_r: np.ndarray) -> np.ndarray:
+    """(N, M) IoU of the circles' bounding boxes (the VOC criterion the thesis' AP uses)."""
+    a_xy, b_xy = np.asarray(a_xy, float).reshape(-1, 2), np.asarray(b_xy, float).reshape(-1, 2)
+    a_r, b_r = np.asarray(a_r, float).reshape(-1, 1), np.asarray(b_r, float).reshape(-1, 1)
+    return box_iou(np.hstack([a_xy - a_r, a_xy + a_r]), np.hstack([b_xy - b_r, b_xy + b_r]))
 
 
 def merge_candidates(first: Candidates, second: Candidates, *, iou: float = 0.5) -> Candidates:
