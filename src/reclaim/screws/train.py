@@ -159,16 +159,6 @@ def confusion_picture(cm: np.ndarray, path: str | Path, *, title: str = "screw c
     return path
 
 
-class _Wrapped:
-    """A bare model behaving as a :class:`ScrewClassifier` for evaluation during training."""
-
-    def __init__(self, model, size: int) -> None:
-        self.model, self.card = model, {"input": {"size": size}}
-
-    predict = ScrewClassifier.predict
-    input_size = ScrewClassifier.input_size
-
-
 def train_classifier(train: CropSet, val: CropSet, *, out: str | Path, size: int = 48, margin: float = 0.4,
                      frozen_epochs: int = 1, epochs: int = 5, batch: int = 64, lr: float = 3e-4,
                      offset_weight: float = 2.0, scale_dropout: float = 0.15, seed: int = 0, threads: int | None = None,
@@ -209,7 +199,7 @@ def train_classifier(train: CropSet, val: CropSet, *, out: str | Path, size: int
         return ce + offset_weight * reg, {"ce": float(ce.detach()), "reg": float(reg.detach()), "acc": float(acc)}
 
     def evaluate(m, epoch):
-        r = evaluate_crops(_Wrapped(m, size), val)
+        r = evaluate_crops(ScrewClassifier(m, {"input": {"size": size}}), val)
         return {k: v for k, v in r.items() if isinstance(v, float)}
 
     t0 = time.time()
@@ -221,7 +211,7 @@ def train_classifier(train: CropSet, val: CropSet, *, out: str | Path, size: int
                  phase_of=lambda e: 0 if e < frozen_epochs else 1, evaluate=evaluate, out=out, resume=resume,
                  steps_per_epoch=steps, desc="screws", progress=progress)
     model.eval()
-    metrics = evaluate_crops(_Wrapped(model, size), val)
+    metrics = evaluate_crops(ScrewClassifier(model, {"input": {"size": size}}), val)
     off_err = _offset_gain(model, size, val)
     card = {
         "name": "screws", "task": "screw candidate crops: not a screw (artefact) vs the 12 head types, "
@@ -254,7 +244,7 @@ def train_classifier(train: CropSet, val: CropSet, *, out: str | Path, size: int
 
 def _offset_gain(model, size: int, val: CropSet) -> dict[str, float]:
     """Mean circle IoU of the validation screws before and after the predicted offsets."""
-    clf = _Wrapped(model, size)
+    clf = ScrewClassifier(model, {"input": {"size": size}})
     ok = np.isfinite(val.offset[:, 0]) & (val.labels > 0)
     if not ok.any():
         return {}
