@@ -29,7 +29,7 @@ from .config import BookkeepingConfig
 from .errors import InputError
 from .scene import Affordance, Change, Entities, Entity, Scene, SceneReport
 
-__all__ = ["Bookkeeper", "compare_scenes", "SessionFrame"]
+__all__ = ["Bookkeeper", "compare_scenes", "mask_shift_px", "stayed", "SessionFrame"]
 
 _LISTS = ("components", "screws", "wires", "gaps")
 
@@ -57,16 +57,24 @@ def _center_world(e: Entity) -> np.ndarray | None:
     return None if v is None else np.asarray(v, float)
 
 
-def _iou(a: np.ndarray | None, b: np.ndarray | None) -> float:
+def _iou(a: np.ndarray | None, b: np.ndarray | None) -> tuple[float, float]:
+    """(IoU, overlap coefficient |a & b| / min(|a|, |b|)) of two masks."""
     if a is None or b is None or a.shape != b.shape:
-        return 0.0
+        return 0.0, 0.0
     inter = np.logical_and(a, b).sum()
     union = np.logical_or(a, b).sum()
-    return float(inter / union) if union else 0.0
+    small = min(a.sum(), b.sum())
+    return (float(inter / union) if union else 0.0), (float(inter / small) if small else 0.0)
 
 
-def _match(prev: Entities, cur: Entities, cfg: BookkeepingConfig) -> list[tuple[int, int, dict[str, float]]]:
-    """Pairs (i_prev, i_cur, measurements) of the same entity in two looks."""
+def _match(prev: Entities, cur: Entities, cfg: BookkeepingConfig,
+           prior_px: dict[int, np.ndarray] | None = None) -> list[tuple[int, int, dict[str, float]]]:
+    """Pairs (i_prev, i_cur, measurements) of the same entity in two looks.
+
+    Screws are matched tightly (within ``screw_match_radii`` head radii: a screw does not slide;
+    one further away is another screw), after shifting each by how the part it fastens moved
+    (``prior_px``: prev index -> expected image shift).
+    """
     from scipy.optimize import linear_sum_assignment
 
     if not len(prev) or not len(cur):
@@ -77,21 +85,135 @@ def _match(prev: Entities, cur: Entities, cfg: BookkeepingConfig) -> list[tuple[
     info: dict[tuple[int, int], dict[str, float]] = {}
     for i, a in enumerate(prev):
         ca, wa = _center_px(a), _center_world(a)
+        shift = (prior_px or {}).get(i)
+        if ca is not None and shift is not None:
+            ca = ca + shift
         for j, b in enumerate(cur):
             if a.kind == "component" and a.label != b.label:
                 continue
             cb, wb = _center_px(b), _center_world(b)
             d_px = float(np.linalg.norm(ca - cb)) if ca is not None and cb is not None else np.inf
             d_m = float(np.linalg.norm(wa - wb)) if wa is not None and wb is not None else None
-            iou = _iou(getattr(a, "mask", None), getattr(b, "mask", None)) if a.kind == "component" else 0.0
+            if a.kind == "screw" and np.isfinite(d_px):
+                r = max(float(getattr(a, "radius_px", 0.0) or 0.0), float(getattr(b, "radius_px", 0.0) or 0.0))
+                if d_px > max(cfg.screw_match_radii * r, 4.0):
+                    continue
+                cost[i, j] = d_px / max(cfg.screw_match_radii * r, 4.0)
+                info[(i, j)] = {"distance_px": d_px}
+                if shift is not None:
+                    info[(i, j)]["host_shift_px"] = float(np.linalg.norm(shift))
+                if d_m is not None:  # in the table plane (a screw's depth reading is noisy)
+                    info[(i, j)]["distance_m"] = float(np.linalg.norm(np.subtract(wa, wb)[:2]))
+                continue
+            iou, ov = _iou(getattr(a, "mask", None), getattr(b, "mask", None)) if a.kind == "component" else (0.0, 0.0)
             near_m = d_m is not None and d_m <= cfg.max_match_m
-            if iou < cfg.match_iou and not (d_px <= cfg.max_match_px or near_m):
+            # a part half covered in one look (the bay under its lid) lies inside its other view
+            if iou < cfg.match_iou and ov < 0.9 and not (d_px <= cfg.max_match_px or near_m):
                 continue
             dist = d_px / max(cfg.max_match_px, 1e-9) if np.isfinite(d_px) else d_m / max(cfg.max_match_m, 1e-9)
-            cost[i, j] = (1.0 - iou) + dist
+            cost[i, j] = (1.0 - max(iou, ov)) + min(dist, 2.0)
             info[(i, j)] = {"distance_px": d_px, "iou": iou, **({"distance_m": d_m} if d_m is not None else {})}
     rows, cols = linear_sum_assignment(cost)
     return [(int(i), int(j), info[(i, j)]) for i, j in zip(rows, cols, strict=True) if cost[i, j] < big]
+
+
+def _overlap(a: np.ndarray, b: np.ndarray, dx: int = 0, dy: int = 0) -> float:
+    """|shift(a) & b| / min(|a|, |b|): 1 when the smaller mask lies wholly inside the other."""
+    H, W = a.shape
+    sa = np.zeros_like(a)
+    ys, yd = (slice(0, H - dy), slice(dy, H)) if dy >= 0 else (slice(-dy, H), slice(0, H + dy))
+    xs, xd = (slice(0, W - dx), slice(dx, W)) if dx >= 0 else (slice(-dx, W), slice(0, W + dx))
+    sa[yd, xd] = a[ys, xs]
+    n = min(int(a.sum()), int(b.sum()))
+    return float((sa & b).sum()) / n if n else 0.0
+
+
+def mask_shift_px(a: np.ndarray, b: np.ndarray, *, work_px: int = 256, gain: float = 0.02) -> np.ndarray:
+    """The image translation (dx, dy) that carries part mask ``a`` (previous look) onto ``b``.
+
+    Visible masks change when other parts cover or uncover some of a part (the lid taken off the
+    bay, the clamp off the hub), which moves their centroids though the part stays. So a shift is
+    only accepted when it lays the two masks over each other better than no shift does (the
+    overlap ``|a & b| / min(|a|, |b|)`` gains at least ``gain``); the candidates are the phase
+    correlation of the masks and the centroid shift. A part whose smaller view lies wholly inside
+    the other where it was has not moved.
+    """
+    import cv2
+
+    ys, xs = np.nonzero(a | b)
+    if len(xs) == 0 or not a.any() or not b.any():
+        return np.zeros(2)
+    x0, x1, y0, y1 = xs.min(), xs.max() + 1, ys.min(), ys.max() + 1
+    pad = max(8, (max(x1 - x0, y1 - y0)) // 4)
+    H, W = a.shape
+    x0, y0, x1, y1 = max(0, x0 - pad), max(0, y0 - pad), min(W, x1 + pad), min(H, y1 + pad)
+    f = min(1.0, work_px / max(x1 - x0, y1 - y0))
+    size = (max(8, int(round((x1 - x0) * f))), max(8, int(round((y1 - y0) * f))))
+    pa = cv2.resize(a[y0:y1, x0:x1].astype(np.float32), size, interpolation=cv2.INTER_AREA)
+    pb = cv2.resize(b[y0:y1, x0:x1].astype(np.float32), size, interpolation=cv2.INTER_AREA)
+    (dx, dy), _ = cv2.phaseCorrelate(pa, pb, cv2.createHanningWindow(size, cv2.CV_32F))
+    ca = np.argwhere(pa > 0.5).mean(axis=0) if (pa > 0.5).any() else None
+    cb = np.argwhere(pb > 0.5).mean(axis=0) if (pb > 0.5).any() else None
+    ma, mb = pa > 0.5, pb > 0.5
+    best, best_shift = _overlap(ma, mb), np.zeros(2)
+    cands = [np.array([dx, dy])]
+    if ca is not None and cb is not None:
+        cands.append((cb - ca)[::-1])
+    for c in cands:
+        ix, iy = int(round(c[0])), int(round(c[1]))
+        if abs(ix) >= size[0] or abs(iy) >= size[1]:
+            continue
+        ov = _overlap(ma, mb, ix, iy)
+        if ov > best + gain:
+            best, best_shift = ov, c
+    return np.asarray(best_shift, float) / f
+
+
+def stayed(a: np.ndarray, b: np.ndarray, over_a: list[np.ndarray], over_b: list[np.ndarray]) -> float:
+    """How well two views of a part agree with it not having moved, given what covered it.
+
+    ``a``/``b``: its visible masks in the previous and the new look; ``over_a``/``over_b``: the
+    masks of the parts lying above it in each look. Each pixel it shows now must have shown it
+    before or been under a part above it then, and the other way round. Returns the smaller of
+    the two shares (1.0: every change of its view is explained by what covers it).
+    """
+    ys, xs = np.nonzero(a | b)
+    if len(xs) == 0:
+        return 1.0
+    sl = (slice(ys.min(), ys.max() + 1), slice(xs.min(), xs.max() + 1))
+    ca, cb = a[sl], b[sl]
+    hid_a = np.zeros_like(ca)
+    for m in over_a:
+        hid_a |= m[sl]
+    hid_b = np.zeros_like(cb)
+    for m in over_b:
+        hid_b |= m[sl]
+    na, nb = int(ca.sum()), int(cb.sum())
+    if not na or not nb:
+        return 0.0
+    return min(float((cb & (ca | hid_a)).sum()) / nb, float((ca & (cb | hid_b)).sum()) / na)
+
+
+def _above(comps: Entities, i: int, *, margin_m: float = 0.001) -> list[np.ndarray]:
+    """Masks of the parts higher than part ``i`` (known heights only)."""
+    h = getattr(comps[i], "height_m", None)
+    if h is None:
+        return []
+    return [c.mask for k, c in enumerate(comps) if k != i and c.mask is not None and c.height_m is not None
+            and c.mask.shape == comps[i].mask.shape and c.height_m > h + margin_m]
+
+
+def _m_per_px(scene: Scene) -> float | None:
+    """The image scale (m per px) from the parts' pixel and world centres (top-down look)."""
+    pts = [(np.asarray(c.center_xy, float), np.asarray(c.world_xyz, float)) for c in scene.components
+           if c.center_xy is not None and c.world_xyz is not None and np.isfinite(c.world_xyz).all()]
+    ratios = []
+    for k in range(len(pts)):
+        for q in range(k + 1, len(pts)):
+            dp = float(np.linalg.norm(pts[k][0] - pts[q][0]))
+            if dp >= 20:
+                ratios.append(float(np.linalg.norm(pts[k][1][:2] - pts[q][1][:2])) / dp)
+    return float(np.median(ratios)) if ratios else None
 
 
 def _fresh_id(label: str, kind: str, used: set[str], counters: dict[str, int]) -> str:
@@ -126,10 +248,33 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
     idmap: dict[str, str] = {}
     new_lists: dict[str, Entities] = {}
     moved_ids: set[str] = set()
+    scale = None
+    if prev is not None:
+        scales = [v for v in (_m_per_px(prev), _m_per_px(cur)) if v is not None]
+        scale = float(np.mean(scales)) if scales else None
+    part_shift: dict[str, np.ndarray] = {}  # prev component id -> its image shift, when it moved
     for name in _LISTS:
         cur_list = getattr(cur, name)
         prev_list = getattr(prev, name) if prev is not None else Entities()
-        pairs = _match(prev_list, cur_list, cfg)
+        prior = None
+        if name == "screws" and prev is not None and part_shift:
+            host = {p.args[0]: p.args[1] for p in prev.predicates if p.name == "screw_fastens" and len(p.args) == 2}
+            prior = {i: part_shift[host[s.id]] for i, s in enumerate(prev_list) if host.get(s.id) in part_shift}
+        pairs = _match(prev_list, cur_list, cfg, prior)
+        if name == "components":
+            for i, j, meas in pairs:
+                ma, mb = getattr(prev_list[i], "mask", None), getattr(cur_list[j], "mask", None)
+                if ma is not None and mb is not None and ma.shape == mb.shape and ma.any() and mb.any():
+                    st = stayed(ma, mb, _above(prev_list, i), _above(cur_list, j))
+                    meas["stayed"] = st
+                    sh = np.zeros(2) if st >= cfg.stay_share else mask_shift_px(ma, mb)
+                    meas["shift_px"] = float(np.linalg.norm(sh))
+                    if scale is not None:
+                        meas["shift_m"] = meas["shift_px"] * scale
+                    moved = (meas["shift_m"] > cfg.move_margin_m) if "shift_m" in meas \
+                        else meas["shift_px"] > cfg.move_margin_px
+                    if moved:
+                        part_shift[prev_list[i].id] = sh
         partner = {j: (i, meas) for i, j, meas in pairs}
         out = []
         for j, e in enumerate(cur_list):
@@ -137,8 +282,15 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
                 i, meas = partner[j]
                 pe = prev_list[i]
                 new_id = pe.id
-                moved = (meas["distance_m"] > cfg.move_margin_m) if "distance_m" in meas \
-                    else (meas["distance_px"] > cfg.move_margin_px)
+                if "shift_px" in meas:  # parts with masks: the mask's own shift
+                    moved = pe.id in part_shift
+                elif "host_shift_px" in meas:  # a screw that went with its part
+                    moved = True
+                elif "distance_m" in meas:
+                    margin = cfg.gap_move_margin_m if name == "gaps" else cfg.move_margin_m
+                    moved = meas["distance_m"] > margin
+                else:
+                    moved = meas["distance_px"] > cfg.move_margin_px
                 if moved:
                     moved_ids.add(new_id)
                     changes.append(Change(id="", change="moved", entity=new_id, previous=pe.id, label=e.label,

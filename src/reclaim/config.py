@@ -283,6 +283,9 @@ class BookkeepingConfig(BlockConfig):
     window_s: float = Field(300.0, ge=0, description="compare with the previous look if taken within this (s); else new primary frame")
     max_match_px: float = Field(80.0, ge=0, description="entities further apart than this are never the same one (px)")
     max_match_m: float = Field(0.03, ge=0, description="the same in metres, for entities with 3-D centres only (gaps)")
+    gap_move_margin_m: float = Field(0.01, ge=0, description="a gap moved if its centre shifted more (m; a cavity's outline, and so its centre, varies more between looks than a part's)")
+    stay_share: float = Field(0.9, ge=0, le=1, description="a part has not moved when this share of its view, both ways, is where it was or under a part above it")
+    screw_match_radii: float = Field(2.0, gt=0, description="screws further apart than this many head radii are two screws (after the shift of the part they fasten)")
 
 
 class RelationsConfig(BlockConfig):

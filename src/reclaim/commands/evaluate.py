@@ -1,4 +1,6 @@
-"""``reclaim evaluate BLOCK ...``: evaluate a block against ground truth (screws, components, wires, gaps).
+"""``reclaim evaluate BLOCK ...``: evaluate a block against ground truth.
+
+Blocks: screws, components, wires, gaps, predicates, bookkeeping.
 
 Each block's command module provides its ``evaluate`` function; this module only gathers them.
 """
@@ -9,7 +11,7 @@ import typer
 
 from ._common import block_subcommands
 
-BLOCKS = ("screws", "components", "wires", "gaps")
+BLOCKS = ("screws", "components", "wires", "gaps", "predicates", "bookkeeping")
 
 
 def register(app: typer.Typer) -> None:

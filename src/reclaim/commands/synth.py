@@ -44,6 +44,9 @@ def register(app: typer.Typer) -> None:
         formats: str | None = typer.Option(None, "--formats", help="comma list of outputs (default all)"),
         overwrite: bool = typer.Option(False, "--overwrite", help="write into a folder holding a set"),
         progress: bool = typer.Option(True, "--progress/--no-progress", help="show a progress bar"),
+        sequence: bool = typer.Option(False, "--sequence", help="each scene a disassembly sequence of one drive "
+                                      "(lid on, lid off, screws out, magnet moved, platter removed, failed action); "
+                                      "truth ids stay the same across its looks"),
     ) -> None:
         """Render COUNT synthetic scenes (image, depth, cloud, masks, truth, crops, COCO/VIA)."""
         import numpy as np
@@ -57,6 +60,8 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"--family: expected one of {', '.join(FAMILIES)}, found {family!r}")
         if stage is not None and stage not in STAGES[family]:
             raise InputError(f"--stage: expected one of {', '.join(STAGES[family])}, found {stage!r}")
+        if sequence and family != "hdd":
+            raise InputError(f"--sequence: disassembly sequences are rendered for hard drives, not {family!r}")
         wh = parse_size(size)
         fm = None if formats is None else {f.strip() for f in formats.split(",") if f.strip()}
         writer = SampleWriter(out, formats=fm, overwrite=overwrite)
@@ -65,10 +70,22 @@ def register(app: typer.Typer) -> None:
             task = bar.add_task("synth", total=count)
             for i in range(start, start + count):
                 rng = np.random.default_rng([seed, i])
+                if sequence:
+                    from ..synth.sequence import render_sequence
+
+                    seq_seed = int(rng.integers(2**31))
+                    for f in render_sequence(seq_seed, size=wh, lighting=lighting):
+                        meta = {**f.truth.metadata, "seed": [seed, i], "sequence_seed": seq_seed,
+                                "sequence_step": f.step.name, "timestamp": f.observation.timestamp}
+                        writer.write(f.observation, f.truth.replace(metadata=meta),
+                                     name=f"{family}_seq{i:06d}_{f.meta['index']}_{f.step.name}")
+                    bar.advance(task)
+                    continue
                 obs, truth = render_scene(rng, family, size=wh, stage=stage, lighting=lighting)
                 truth = truth.replace(metadata={**truth.metadata, "seed": [seed, i]})
                 writer.write(obs, truth, name=f"{family}_{i:06d}")
                 del obs, truth
                 bar.advance(task)
         index = writer.close()
-        typer.echo(f"wrote {count} scenes to {out} ({index.name})")
+        what = "disassembly sequences" if sequence else "scenes"
+        typer.echo(f"wrote {count} {what} to {out} ({index.name})")

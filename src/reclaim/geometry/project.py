@@ -321,6 +321,9 @@ def project_scene(scene: Scene, rig: Rig | Projector, *, joints: Iterable[Joint]
         out["screws"] = Entities(s.replace(world_xyz=vec(w)) for s, w in zip(scene.screws, W, strict=True))
     if len(scene.components):
         comps = list(scene.components)
+        if depth_map is not None:
+            comps = [c if c.height_m is not None or c.mask is None else
+                     c.replace(height_m=_mask_height(c.mask, lifted)) for c in comps]
         h = np.array([c.height_m if c.height_m is not None else 0.0 for c in comps])
         W = lifted(np.stack([c.center_xy for c in comps]), h)
         out["components"] = Entities(c.replace(world_xyz=vec(w)) for c, w in zip(comps, W, strict=True))
@@ -342,3 +345,14 @@ def project_scene(scene: Scene, rig: Rig | Projector, *, joints: Iterable[Joint]
                      "image_camera": camera, "image_table_angle_deg": image_angle_deg,
                      "cloud_frame": cloud_frame, "cloud_table_angle_deg": cloud_angle_deg}
     return scene.replace(metadata=meta, **out)
+
+
+def _mask_height(mask: np.ndarray, lift: Any, n: int = 400) -> float | None:
+    """The median world height (m) over a mask's pixels (a fixed sample of ``n``), from depth."""
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return None
+    k = np.linspace(0, len(xs) - 1, min(n, len(xs))).astype(int)
+    pts = lift(np.stack([xs[k] + 0.5, ys[k] + 0.5], axis=1).astype(np.float64))
+    z = pts[:, 2][np.isfinite(pts[:, 2])]
+    return float(np.median(z)) if len(z) else None

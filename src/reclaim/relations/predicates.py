@@ -10,7 +10,7 @@ Vocabulary (arguments are entity ids):
 
 ``screw_fastens(screw, part)``
     the ring around the screw head (radius r .. r + margin) lies mostly (>= 50 %) on ``part``;
-    of several parts, the one covering most of the ring.
+    of several parts (overlapping masks), the smallest: the one lying on the others.
 ``wire_on(wire, part)``
     at least 30 % of the wire's skeleton points lie on ``part`` (its filled outline grown by the
     wire width).
@@ -23,7 +23,10 @@ Vocabulary (arguments are entity ids):
     the masks come closer than ``next_to_px`` and neither contains the other (symmetric).
 ``contains(a, b)``
     at least ``contains_ratio`` of b's mask lies inside a's filled outline, and a's filled outline is
-    larger than b's.
+    larger than b's; or, where a's visible outline is cut open (an arm lying across a platter, a
+    ragged found mask), at least ``contains_ratio`` of b lies inside a's convex hull, that hull is
+    larger than b's, and rays from b's centre meet a in more than half of 32 directions (a part
+    beside a convex one meets it in fewer than half).
 ``above(a, b)``
     a and b touch (closer than ``next_to_px``) and a's top surface is higher than b's by more
     than ``above_m`` (from ``height_m`` or a depth map).
@@ -112,6 +115,21 @@ class _Masks:
             self._hull[i] = out > 0
         return self._hull[i]
 
+    def surround(self, a: int, b: int, n_rays: int = 32) -> float:
+        """Share of ``n_rays`` directions in which a ray from b's centroid meets part a's mask."""
+        ys, xs = np.nonzero(self.masks[b])
+        if not len(xs):
+            return 0.0
+        t = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
+        steps = np.arange(0.0, float(np.hypot(*self.shape)), 1.0)
+        px = xs.mean() + np.cos(t)[:, None] * steps[None, :]
+        py = ys.mean() + np.sin(t)[:, None] * steps[None, :]
+        inside = (px >= 0) & (py >= 0) & (px <= self.shape[1] - 1) & (py <= self.shape[0] - 1)
+        xi = np.clip(np.round(px).astype(int), 0, self.shape[1] - 1)
+        yi = np.clip(np.round(py).astype(int), 0, self.shape[0] - 1)
+        hit = self.masks[a][yi, xi] & inside
+        return float(hit.any(axis=1).mean())
+
     def dist(self, i: int) -> np.ndarray:
         """Distance (working px) of every pixel to part i's visible mask."""
         if i not in self._dist:
@@ -126,6 +144,11 @@ class _Masks:
         x = np.clip(np.floor(xy[:, 0]).astype(int), 0, self.shape[1] - 1)
         y = np.clip(np.floor(xy[:, 1]).astype(int), 0, self.shape[0] - 1)
         return arr[y, x]
+
+
+#: contains by the hull: a must lie around b in more than this share of the directions (a part
+#: beside a convex one meets it in less than half of them, whatever is missing of its rim)
+_SURROUND = 0.5
 
 
 def _size_from(comps: list[Component]) -> tuple[int, int]:
@@ -168,12 +191,15 @@ def _screw_fastens(screws: list[Screw], masks: _Masks, cfg: RelationsConfig) -> 
             continue
         r = max(float(s.radius_px), 1.0)
         pts = _ring(s.center_xy, r * 1.05, r * 1.05 + max(cfg.fastens_margin_px, 2.0 / masks.scale))
+        # visible masks do not overlap, so at most one part covers most of the ring; where found masks
+        # overlap (a head-contacts mask inside a bay mask), the smaller part is the one lying on the
+        # other, the one the screw holds down
         best, share = -1, 0.0
         for i, m in enumerate(masks.masks):
             cover = float(masks.sample(m, pts).mean())
-            if cover > share or (cover == share and best >= 0 and masks.area[i] < masks.area[best]):
+            if cover >= 0.5 and (best < 0 or masks.area[i] < masks.area[best]):
                 best, share = i, cover
-        if best >= 0 and share >= 0.5:
+        if best >= 0:
             out.append(Predicate(name="screw_fastens", args=(s.id, masks.comps[best].id),
                                  score=min(1.0, s.score * share) if s.score == s.score else share,
                                  params={"ring_share": round(share, 3)}))
@@ -192,13 +218,20 @@ def _pairs(masks: _Masks, cfg: RelationsConfig, heights: np.ndarray, above_m: fl
             fa = masks.filled(a)
             # "a is larger": its filled outline, not its visible pixels (a bay shows little of itself
             # around the platter it holds)
-            if fa.sum() <= masks.filled(b).sum():
-                continue
-            inside = (fa & masks.masks[b]).sum() / masks.area[b]
+            larger = fa.sum() > masks.filled(b).sum()
+            inside = (fa & masks.masks[b]).sum() / masks.area[b] if larger else 0.0
+            how = "outline"
+            if inside < cfg.contains_ratio:
+                # a's visible outline can be cut open (an arm across a platter, a ragged bay mask):
+                # then its convex hull bounds it, where a lies around b in most directions
+                in_hull = (masks.hull(a) & masks.masks[b]).sum() / masks.area[b]
+                if in_hull >= cfg.contains_ratio and masks.hull(a).sum() > masks.hull(b).sum() \
+                        and masks.surround(a, b) > _SURROUND:
+                    inside, how = in_hull, "hull"
             if inside >= cfg.contains_ratio:
                 contains[a, b] = True
                 out.append(Predicate(name="contains", args=(masks.comps[a].id, masks.comps[b].id),
-                                     params={"inside_share": round(float(inside), 3)}))
+                                     params={"inside_share": round(float(inside), 3), "by": how}))
     for a in range(n):
         if masks.area[a] == 0:
             continue

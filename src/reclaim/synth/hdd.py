@@ -11,7 +11,7 @@ magnet), and draws the parts into a :class:`~reclaim.synth.scene2d.Canvas`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import cv2
@@ -21,7 +21,7 @@ from .materials import material_patch, value_noise
 from .scene2d import NEG, Canvas, Layer, circle_mm, rect_mm
 from .screwheads import HEAD_TYPE_NAMES, HEAD_TYPES, apply_host_artefact, artefact_layer, screw_layer
 
-__all__ = ["HDD_CLASSES", "HDD_STAGES", "HDDBuild", "build_hdd"]
+__all__ = ["HDD_CLASSES", "HDD_STAGES", "HDDBuild", "Edit", "build_hdd"]
 
 HDD_CLASSES: tuple[str, ...] = ("magnet", "fpc", "rw_head", "spindle_hub", "platters_clamp", "platter", "bay",
                                 "lid", "pcb", "head_contacts", "top_dumper")
@@ -52,6 +52,32 @@ class HDDBuild:
     params: dict[str, Any] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class Edit:
+    """What disassembly steps changed in a drive (same seed: same drive, same layout).
+
+    The drive is laid out exactly as without the edit (every random choice is drawn); the edit only
+    decides which layers are composited and where. Parts keep their ids across edits.
+
+    Attributes:
+        remove: labels of the parts taken out; their screws and the artefacts on them go too.
+        unscrew: labels of the parts whose screws were taken out.
+        move: ``(label, dx_mm, dy_mm)`` displacements in the drive's own frame (x along its
+            length, from the connector end; the platter lies towards -x from the magnet). The
+            part's screws and artefacts move with it.
+    """
+
+    remove: frozenset[str] = frozenset()
+    unscrew: frozenset[str] = frozenset()
+    move: tuple[tuple[str, float, float], ...] = ()
+
+    def moved(self, label: str) -> tuple[float, float] | None:
+        for lab, dx, dy in self.move:
+            if lab == label:
+                return float(dx), float(dy)
+        return None
+
+
 # ------------------------------------------------------------------------------------------
 # layer helpers
 # ------------------------------------------------------------------------------------------
@@ -66,6 +92,7 @@ class _Builder:
         self.flip_x = False
         self.build: HDDBuild | None = None
         self.counts: dict[str, int] = {}
+        self.edit = Edit()
 
     # device corner coords (0..L, 0..Wd) -> centred device coords, with the brand's mirroring
     def dev(self, p: np.ndarray) -> np.ndarray:
@@ -132,11 +159,41 @@ class _Builder:
         return (np.sqrt((xx - np.float32(u[0])) ** 2 + (yy - np.float32(u[1])) ** 2) / np.float32(ppm)).astype(
             np.float32)
 
-    def add(self, lay: Layer | None) -> int | None:
+    def shift_px(self, label: str, h_mm: float) -> tuple[int, int]:
+        """The image shift (px) of a part moved by the edit (0, 0 when it stays)."""
+        d = self.edit.moved(label)
+        if d is None:
+            return 0, 0
+        p0 = np.array([self.L / 2, self.Wd / 2])
+        a = self.c.proj.to_px(self.dev(p0), h_mm * 1e-3)[0]
+        b = self.c.proj.to_px(self.dev(p0 + np.asarray(d)), h_mm * 1e-3)[0]
+        return int(round(b[0] - a[0])), int(round(b[1] - a[1]))
+
+    def add(self, lay: Layer | None, *, host: Layer | None = None) -> int | None:
+        """Composite a layer (or drop or shift it, as the edit says); its canvas index or None.
+
+        ``host``: the part a screw or raised artefact sits on (it goes and moves with it).
+        """
         if lay is None:
             return None
-        i = self.c.add(lay)
-        lay.meta["added"] = True
+        owner = host if host is not None else lay
+        if owner.label and owner.label in self.edit.remove:
+            lay.meta["added"] = True
+            return None
+        dx, dy = self.shift_px(owner.label, float(owner.meta.get("h_mm", 0.0))) if owner.label else (0, 0)
+        drawn = lay
+        if dx or dy:
+            meta = dict(lay.meta)
+            if "center_px" in meta:
+                cx, cy = meta["center_px"]
+                meta["center_px"] = (cx + dx, cy + dy)
+            drawn = replace(lay, x0=lay.x0 + dx, y0=lay.y0 + dy, meta=meta)
+            assert self.build is not None
+            for a in self.build.artefacts:  # the host's own artefacts are cut into it
+                if a.get("host_name") == lay.name:
+                    a["center_px"] = (a["center_px"][0] + dx, a["center_px"][1] + dy)
+        i = self.c.add(drawn)
+        lay.meta["added"] = drawn.meta["added"] = True
         assert self.build is not None
         self.build.layers.append(i)
         return i
@@ -163,7 +220,9 @@ class _Builder:
                           seat_h_m=seat * 1e-3, head_type=head_type, **kw)
         if not self._seated(host, lay):
             return None  # no room for the head on this part
-        i = self.add(lay)
+        if host.label and host.label in self.edit.unscrew:
+            return None  # taken out (its layer was drawn all the same: the layout stays)
+        i = self.add(lay, host=host)
         if i is not None and host_idx is not None:
             assert self.build is not None
             self.build.fastens[i] = host_idx
@@ -207,7 +266,7 @@ class _Builder:
         lay = artefact_layer(self.c, self.rng, name=self.name("artefact"), kind=kind,
                              center_px=self.px(p_mm, seat), seat_h_m=seat * 1e-3, diameter_mm=d_mm)
         lay.meta["host_name"] = host.name
-        return self.add(lay)
+        return self.add(lay, host=host)
 
     # -- surface details -------------------------------------------------------------------
     def scratches(self, lay: Layer, n: int, *, strength: float = 0.12, length_px: float = 80.0,
@@ -322,7 +381,7 @@ def _pick_types(rng: np.random.Generator, usual: list[str], p_any: float = 0.25)
 
 
 def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = None,
-              form_factor: str | None = None, damage: float = 0.05) -> HDDBuild:
+              form_factor: str | None = None, damage: float = 0.05, edit: Edit | None = None) -> HDDBuild:
     """Draw a hard drive into ``canvas`` (whose projector holds the device pose).
 
     Args:
@@ -331,6 +390,8 @@ def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = N
         stage: one of :data:`HDD_STAGES`, random when None.
         form_factor: ``"3.5"`` or ``"2.5"``, random (mostly 3.5) when None.
         damage: probability of a damaged or displaced part.
+        edit: parts removed, unscrewed or moved by disassembly steps (:class:`Edit`); the
+            layout is the same as without it.
 
     Returns:
         What was drawn (layer indices, artefacts, which screw fastens which part).
@@ -346,6 +407,7 @@ def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = N
     hs = 1.0 if ff == "3.5" else 0.364  # height scale
     L, Wd = (147.0, 101.6) if ff == "3.5" else (100.0, 69.85)
     b = _Builder(canvas, rng, L, Wd)
+    b.edit = edit or Edit()
     b.flip_y = bool(rng.random() < 0.5)
     b.flip_x = bool(rng.random() < 0.15)
     build = HDDBuild(stage=stage, form_factor=ff, footprint_mm=(L, Wd))
@@ -419,6 +481,8 @@ def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = N
 
     # --- stages ---------------------------------------------------------------------------
     if stage == "lid_on":
+        # the lid's screws are other screws than the internals' (ids stay unique across stages)
+        b.counts["screw"] = b.counts["artefact"] = 100
         _lid(b, rng, L, Wd, s, hs, rim_h, rim_w, pc, pivot, lid_pts, lid_screw_type, i_bay, params)
     elif flipped:
         _pcb_side(b, rng, L, Wd, s, hs, rim_h, pc, small_type, params)

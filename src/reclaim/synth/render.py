@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import InputError
 from ..scene import Camera, Component, Gap, Observation, Predicate, Rig, Scene, Screw, Transform
 from .board import BOARD_SIZE_MM, BOARD_STAGES, build_board
-from .hdd import HDD_STAGES, HDDBuild, build_hdd
+from .hdd import HDD_STAGES, Edit, HDDBuild, build_hdd
 from .materials import BACKGROUNDS, Lighting, background, camera_effects, random_lighting, room_environment, shade
 from .scene2d import Canvas, GapRegion, Projector, find_gaps
 
@@ -50,6 +50,7 @@ class Rendered:
         groups: component id -> layer indices that form it.
         screw_layers: screw/artefact id -> layer index (raised ones) or -1 (host artefacts).
         gaps: the cavity regions.
+        env: the room environment mirror-like parts reflect.
     """
 
     observation: Observation
@@ -62,6 +63,7 @@ class Rendered:
     groups: dict[str, list[int]] = field(default_factory=dict)
     screw_layers: dict[str, int] = field(default_factory=dict)
     gaps: list[GapRegion] = field(default_factory=list)
+    env: np.ndarray | None = None
 
 
 def _check(family: str, size: Any, stage: str | None, lighting: str | None, bg: str | None) -> tuple[int, int]:
@@ -308,8 +310,17 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
            stage: str | None = None, lighting: str | None = None, background_kind: str | None = None,
            form_factor: str | None = None, cloud: bool = True, n_points: int = 150_000,
            sensor_noise: bool = True, camera_noise: bool = True, damage: float = 0.05,
-           gap_closing_mm: float = 8.0) -> Rendered:
+           gap_closing_mm: float = 8.0, edit: Edit | None = None, noise_rng: np.random.Generator | None = None,
+           light: Lighting | None = None, env: np.ndarray | None = None) -> Rendered:
     """Render one scene; see :func:`render_scene` for the arguments.
+
+    ``gap_closing_mm`` is the disc that closes the top envelope into the surface the gaps are
+    measured against. The remaining ones serve disassembly sequences
+    (:mod:`reclaim.synth.sequence`), where the same drive is rendered again after each step:
+    ``edit`` (parts removed, unscrewed or moved; hard drives only, :class:`~reclaim.synth.hdd.Edit`),
+    ``noise_rng`` (draws the camera and depth-sensor noise instead of ``rng``: a new photo of
+    the same scene), ``light`` and ``env`` (the lighting and room environment to use instead
+    of drawing them).
 
     Returns:
         The observation, the truth and everything behind them.
@@ -331,20 +342,24 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
     alb, gl, mr = background(rng, H, W, kind=bg, px_per_mm=proj.px_per_mm(0.0))
     canvas = Canvas(proj, alb, gl, mr)
     builder = build_board if family == "board" else build_hdd
-    build = builder(canvas, rng, stage=stage, form_factor=ff, damage=damage)
-    light = random_lighting(rng, preset=lighting)
-    env = room_environment(rng)
+    if edit is not None and family != "hdd":
+        raise InputError(f"edit: disassembly edits are for hard drives, not {family!r}")
+    build = builder(canvas, rng, stage=stage, form_factor=ff, damage=damage, **({"edit": edit} if edit else {}))
+    drawn_light, drawn_env = random_lighting(rng, preset=lighting), room_environment(rng)
+    light = light if light is not None else drawn_light
+    env = env if env is not None else drawn_env
+    nrng = noise_rng if noise_rng is not None else rng
     clean_depth = canvas.depth()
     # appearance (the albedo buffer is consumed by shading)
     radiance = shade(canvas.height, canvas.albedo.copy(), canvas.gloss, canvas.mirror, light=light, env=env,
                      px_per_mm=proj.px_per_mm(0.0))
     if camera_noise:
-        rgb = camera_effects(rng, radiance, light=light, exposure=float(rng.uniform(0.85, 1.15)),
+        rgb = camera_effects(nrng, radiance, light=light, exposure=float(rng.uniform(0.85, 1.15)),
                              noise=float(rng.uniform(0.004, 0.02)), blur_px=float(rng.uniform(0.4, 1.2)),
                              vignette=float(rng.uniform(0.05, 0.35)), jpeg_quality=int(rng.integers(70, 96)))
     else:
-        rgb = camera_effects(rng, radiance, light=light, noise=0.0, blur_px=0.5, vignette=0.0, jpeg_quality=None)
-    depth, pts, pix = _sensor(rng, clean_depth, canvas, noise=sensor_noise, n_points=n_points)
+        rgb = camera_effects(nrng, radiance, light=light, noise=0.0, blur_px=0.5, vignette=0.0, jpeg_quality=None)
+    depth, pts, pix = _sensor(nrng, clean_depth, canvas, noise=sensor_noise, n_points=n_points)
     col = rgb.reshape(-1, 3)[pix]
     comps, groups = _components(canvas, build)
     screws, preds, where, kinds = _screws(canvas, build, {c.id for c in comps}, groups)
@@ -366,7 +381,7 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
                       source={"synth": f"{family}/{build.stage}"},
                       meta={"synthetic": True, "stage": build.stage, "family": family})
     return Rendered(obs, truth, canvas, build, light, clean_depth, pix if cloud else np.zeros(0, np.int64),
-                    groups, where, regions)
+                    groups, where, regions, env)
 
 
 def _jsonable(x: Any) -> Any:
