@@ -57,6 +57,14 @@ def test_frames_follow_the_steps(frames):
     for sid, s in by_id(t[1]).items():
         if sid in after and s.label == "screw":
             assert np.allclose(after[sid].center_xy, s.center_xy)
+    # each leaves its empty hole, an artefact of the truth, where it was
+    kinds = t[2].metadata["artefact_kinds"]
+    holes = {a.id: a for a in t[2].screws if a.label == "artefact"}
+    before = by_id(t[1])
+    for sid in gone:
+        h = holes.get(f"hole_{sid}")
+        assert h is not None and kinds[h.id] == "empty_hole", sid
+        assert np.linalg.norm(np.subtract(h.center_xy, before[sid].center_xy)) < 1.0
     # the magnet moved by the edit's 6 mm (about 6 mm / (mm per px) pixels), the top damper did not
     m2, m3 = [next(c for c in s.components if c.label == "magnet") for s in (t[2], t[3])]
     mm_per_px = frames[0].truth.metadata["mm_per_px_table"]

@@ -11,6 +11,7 @@ magnet), and draws the parts into a :class:`~reclaim.synth.scene2d.Canvas`.
 from __future__ import annotations
 
 import math
+import zlib
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -221,13 +222,50 @@ class _Builder:
         if not self._seated(host, lay):
             return None  # no room for the head on this part
         if host.label and host.label in self.edit.unscrew:
-            return None  # taken out (its layer was drawn all the same: the layout stays)
+            # taken out (its layer was drawn all the same: the layout stays); its hole shows
+            if host_idx is not None:
+                self.unscrewed_hole(host_idx, host, lay)
+            return None
         i = self.add(lay, host=host)
         if i is not None and host_idx is not None:
             assert self.build is not None
             self.build.fastens[i] = host_idx
             lay.meta["fastens"] = host.name
         return i
+
+    def unscrewed_hole(self, host_idx: int, host: Layer, screw: Layer) -> None:
+        """Cut the empty hole a taken-out screw leaves into its part, already composited.
+
+        Its own generator (from the screw's id) draws the hole, so the drive's layout stream
+        stays as it is; the hole is an ``empty_hole`` artefact of the truth.
+        """
+        dx, dy = self.shift_px(host.label, float(host.meta.get("h_mm", 0.0)))
+        cx, cy = screw.meta["center_px"]
+        cx, cy = cx + dx, cy + dy
+        r = float(screw.meta["radius_px"])
+        H, W = self.c.shape
+        pad = 1.6 * r + 4
+        x0, y0 = max(0, int(cx - pad)), max(0, int(cy - pad))
+        x1, y1 = min(W, int(cx + pad) + 2), min(H, int(cy + pad) + 2)
+        if x1 <= x0 or y1 <= y0:
+            return
+        sl = (slice(y0, y1), slice(x0, x1))
+        own = self.c.owner[sl] == host_idx
+        tmp = Layer(host.name, host.label, host.kind, x0, y0, np.where(own, self.c.height[sl], NEG).astype(np.float32),
+                    self.c.albedo[sl].copy(), self.c.gloss[sl].copy(), self.c.mirror[sl].copy())
+        rng = np.random.default_rng(zlib.crc32(f"hole/{screw.name}".encode()))
+        info = apply_host_artefact(tmp, self.c, rng, kind="empty_hole", center_px=(cx, cy),
+                                   diameter_mm=1.1 * float(screw.meta["radius_mm"]))
+        if not info:
+            return
+        np.copyto(self.c.height[sl], tmp.height, where=own)
+        np.copyto(self.c.zbuf[sl], tmp.height, where=own)
+        np.copyto(self.c.albedo[sl], tmp.albedo, where=own[..., None])
+        np.copyto(self.c.gloss[sl], tmp.gloss, where=own)
+        info["name"] = f"hole_{screw.name}"
+        info["host_name"] = host.name
+        assert self.build is not None
+        self.build.artefacts.append(info)
 
     def _seated(self, host: Layer, lay: Layer) -> bool:
         """Whether the host part carries most of a ring just outside the screw head."""
