@@ -61,3 +61,20 @@ def random_scene(rng: np.random.Generator, *, h: int = 48, w: int = 64) -> Scene
 def random_report(rng: np.random.Generator) -> SceneReport:
     return SceneReport(scene=random_scene(rng), config={"gaps": {"sor_k": 150}}, timings={"gaps": float(rng.random())},
                        models={"screws": "sha256:00"}, warnings=("w",), version="0.1.0", created=float(rng.random() * 1e9))
+
+
+def fastened_pairs(truth: Scene) -> list[tuple]:
+    """(screw, part, ring) for each ``screw_fastens`` of a rendered truth; ``ring`` is the band of
+    pixels just outside the screw's head (where the part must carry it)."""
+    comps = {c.id: c for c in truth.components}
+    screws = {s.id: s for s in truth.screws}
+    H, W = truth.image_size
+    yy, xx = np.mgrid[:H, :W] + 0.5
+    out = []
+    for p in truth.predicates:
+        if p.name != "screw_fastens":
+            continue
+        s, part = screws[p.args[0]], comps[p.args[1]]
+        d = np.hypot(xx - s.center_xy[0], yy - s.center_xy[1])
+        out.append((s, part, (d > 1.15 * s.radius_px + 1) & (d < 1.6 * s.radius_px + 2)))
+    return out

@@ -14,6 +14,7 @@ from reclaim.synth.materials import background
 from reclaim.synth.render import render, render_scene
 from reclaim.synth.scene2d import NEG, Canvas, Layer, Projector, circle_mm, find_gaps, rect_mm
 from reclaim.synth.screwheads import HEAD_TYPE_NAMES
+from tests.helpers import fastened_pairs
 
 SIZE = (460, 330)
 
@@ -103,16 +104,9 @@ def test_stages_show_their_parts():
 @pytest.mark.parametrize("seed", [31, 32, 33, 34])
 def test_every_screw_lies_on_the_part_it_fastens(seed):
     r = _render(seed, stage=["lid_on", "lid_off", "pcb_up", "platter_out"][seed % 4], sensor_noise=False)
-    comps = {c.id: c for c in r.truth.components}
-    screws = {s.id: s for s in r.truth.screws}
-    preds = [p for p in r.truth.predicates if p.name == "screw_fastens"]
-    assert preds, "the scene has fastened screws"
-    H, W = r.truth.image_size
-    yy, xx = np.mgrid[:H, :W] + 0.5
-    for p in preds:
-        s, part = screws[p.args[0]], comps[p.args[1]]
-        d = np.hypot(xx - s.center_xy[0], yy - s.center_xy[1])
-        ring = (d > 1.15 * s.radius_px + 1) & (d < 1.6 * s.radius_px + 2)
+    pairs = fastened_pairs(r.truth)
+    assert pairs, "the scene has fastened screws"
+    for s, part, ring in pairs:
         share = part.mask[ring].mean()
         assert share > 0.5, (s.id, part.id, share)
         # the head stands on the part: higher than the part's surface around it

@@ -232,3 +232,20 @@ def test_rig_cameras_are_exact():
     assert mono.cx == 199.5 and mono.fx == 1500.0 and not mono.dist.any()
     st = rig.cameras["stereo"]
     assert (st.width, st.height, st.cx, st.cy, st.fx) == (320, 180, 159.5, 89.5, 250.0)
+
+
+def test_render_scene_thesis_sensor():
+    """``render_scene(sensor="thesis")`` gives the two looks the StateEstimator takes."""
+    from reclaim.synth.render import render_scene
+
+    looks, truth = render_scene(np.random.default_rng(5), size=(460, 330), stage="lid_off", sensor="thesis",
+                                n_points=20_000)
+    image_look, cloud_look = looks
+    assert image_look.rgb is not None and image_look.cloud is None
+    assert cloud_look.cloud is not None and cloud_look.table_angle_deg == pytest.approx(45.0)
+    assert truth.frame == "stereo" and cloud_look.rig.cloud_frame == "stereo"
+    n = len(cloud_look.cloud)
+    for g in truth.gaps:
+        assert len(g.point_indices) == 0 or int(np.max(g.point_indices)) < n
+    with pytest.raises(InputError, match="sensor"):
+        render_scene(np.random.default_rng(5), size=(320, 228), sensor="lidar")

@@ -34,7 +34,8 @@ def register(app: typer.Typer) -> None:
     @app.command("synth")
     def synth(
         out: Path = typer.Option(..., "--out", help="output folder"),
-        family: str = typer.Option("hdd", "--family", help="device family: hdd, or board (screws of every type)"),
+        family: str = typer.Option("hdd", "--family", help="device family: hdd, gpu (graphics cards), or board "
+                                  "(screws of every type)"),
         count: int = typer.Option(10, "--count", min=1, help="number of scenes"),
         seed: int = typer.Option(0, "--seed", help="base seed (sample i uses default_rng([seed, i]))"),
         size: str = typer.Option("1382x986", "--size", help="image size WIDTHxHEIGHT"),

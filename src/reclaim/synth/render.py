@@ -22,16 +22,22 @@ import numpy as np
 from ..errors import InputError
 from ..scene import Camera, Component, Gap, Observation, Predicate, Rig, Scene, Screw, Transform
 from .board import BOARD_SIZE_MM, BOARD_STAGES, build_board
+from .gpu import GPU_STAGES, build_gpu, gpu_footprint
 from .hdd import HDD_STAGES, Edit, HDDBuild, build_hdd
 from .materials import BACKGROUNDS, Lighting, background, camera_effects, random_lighting, room_environment, shade
 from .scene2d import Canvas, GapRegion, Projector, find_gaps
 
-__all__ = ["Rendered", "render", "render_scene", "camera_and_pose", "FAMILIES", "STAGES", "LIGHTINGS"]
+__all__ = ["Rendered", "render", "render_scene", "camera_and_pose", "FAMILIES", "STAGES", "LIGHTINGS", "SENSORS"]
 
-#: "hdd": hard drives; "board": a screw board with every head type and artefact (for the screw classifiers)
-FAMILIES = ("hdd", "board")
-STAGES: dict[str, tuple[str, ...]] = {"hdd": HDD_STAGES, "board": BOARD_STAGES}
+#: "hdd": hard drives; "gpu": graphics cards; "board": a screw board with every head type and artefact (for the
+#: screw classifiers)
+FAMILIES = ("hdd", "board", "gpu")
+STAGES: dict[str, tuple[str, ...]] = {"hdd": HDD_STAGES, "board": BOARD_STAGES, "gpu": GPU_STAGES}
+_BUILDERS = {"hdd": build_hdd, "board": build_board, "gpu": build_gpu}
 LIGHTINGS = ("soft", "lamp", "bright")
+#: "rgbd": a depth camera registered to the top-down RGB camera; "thesis": the thesis' rig, the
+#: RGB camera straight down plus a stereo camera at 45 deg to the tilting table
+SENSORS = ("rgbd", "thesis")
 CLOUD_FRAME = "monocular"
 
 
@@ -51,6 +57,8 @@ class Rendered:
         screw_layers: screw/artefact id -> layer index (raised ones) or -1 (host artefacts).
         gaps: the cavity regions.
         env: the room environment mirror-like parts reflect.
+        stereo: with ``sensor="thesis"``, the cloud look of the stereo camera at 45 deg
+            (:mod:`reclaim.synth.stereo`); ``observation`` is then the image look.
     """
 
     observation: Observation
@@ -64,6 +72,7 @@ class Rendered:
     screw_layers: dict[str, int] = field(default_factory=dict)
     gaps: list[GapRegion] = field(default_factory=list)
     env: np.ndarray | None = None
+    stereo: Observation | None = None
 
 
 def _check(family: str, size: Any, stage: str | None, lighting: str | None, bg: str | None) -> tuple[int, int]:
@@ -311,7 +320,7 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
            form_factor: str | None = None, cloud: bool = True, n_points: int = 150_000,
            sensor_noise: bool = True, camera_noise: bool = True, damage: float = 0.05,
            gap_closing_mm: float = 8.0, edit: Edit | None = None, noise_rng: np.random.Generator | None = None,
-           light: Lighting | None = None, env: np.ndarray | None = None) -> Rendered:
+           light: Lighting | None = None, env: np.ndarray | None = None, sensor: str = "rgbd") -> Rendered:
     """Render one scene; see :func:`render_scene` for the arguments.
 
     ``gap_closing_mm`` is the disc that closes the top envelope into the surface the gaps are
@@ -320,17 +329,24 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
     ``edit`` (parts removed, unscrewed or moved; hard drives only, :class:`~reclaim.synth.hdd.Edit`),
     ``noise_rng`` (draws the camera and depth-sensor noise instead of ``rng``: a new photo of
     the same scene), ``light`` and ``env`` (the lighting and room environment to use instead
-    of drawing them).
+    of drawing them). ``sensor="thesis"`` adds the thesis' stereo look at 45 deg (``stereo``).
 
     Returns:
         The observation, the truth and everything behind them.
     """
     W, H = _check(family, size, stage, lighting, background_kind)
+    if sensor not in SENSORS:
+        raise InputError(f"sensor: expected one of {', '.join(SENSORS)}, found {sensor!r}")
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng: expected a numpy.random.Generator, found {type(rng).__name__}")
+    extra: dict[str, Any] = {}
     if family == "board":
         ff, (L, Wd) = "board", BOARD_SIZE_MM
         fill = float(rng.uniform(0.75, 1.0))
+    elif family == "gpu":
+        ff, (L, Wd) = gpu_footprint(rng, form_factor)
+        fill = float(rng.uniform(0.75, 0.97))
+        extra["footprint_mm"] = (L, Wd)
     else:
         ff = form_factor or ("3.5" if rng.random() < 0.8 else "2.5")
         if ff not in ("3.5", "2.5"):
@@ -341,10 +357,12 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
     bg = background_kind or str(rng.choice(BACKGROUNDS, p=[0.5, 0.3, 0.2]))
     alb, gl, mr = background(rng, H, W, kind=bg, px_per_mm=proj.px_per_mm(0.0))
     canvas = Canvas(proj, alb, gl, mr)
-    builder = build_board if family == "board" else build_hdd
+    builder = _BUILDERS[family]
     if edit is not None and family != "hdd":
         raise InputError(f"edit: disassembly edits are for hard drives, not {family!r}")
-    build = builder(canvas, rng, stage=stage, form_factor=ff, damage=damage, **({"edit": edit} if edit else {}))
+    if edit:
+        extra["edit"] = edit
+    build = builder(canvas, rng, stage=stage, form_factor=ff, damage=damage, **extra)
     drawn_light, drawn_env = random_lighting(rng, preset=lighting), room_environment(rng)
     light = light if light is not None else drawn_light
     env = env if env is not None else drawn_env
@@ -380,8 +398,15 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
                       cloud_fields={"rgb": col} if cloud else {}, rig=rig, table_angle_deg=0.0,
                       source={"synth": f"{family}/{build.stage}"},
                       meta={"synthetic": True, "stage": build.stage, "family": family})
-    return Rendered(obs, truth, canvas, build, light, clean_depth, pix if cloud else np.zeros(0, np.int64),
-                    groups, where, regions, env)
+    out = Rendered(obs, truth, canvas, build, light, clean_depth, pix if cloud else np.zeros(0, np.int64),
+                   groups, where, regions, env)
+    if sensor == "thesis":
+        from .stereo import thesis_looks
+
+        image_look, out.stereo, gaps = thesis_looks(out, nrng, n_points=n_points, noise=sensor_noise)
+        out.observation = image_look
+        out.truth = truth.replace(gaps=gaps, frame="stereo", metadata={**meta, "rig": image_look.rig.to_dict()})
+    return out
 
 
 def _jsonable(x: Any) -> Any:
@@ -402,7 +427,7 @@ def render_scene(rng: np.random.Generator, family: str = "hdd", *, size: tuple[i
                  stage: str | None = None, lighting: str | None = None, background: str | None = None,
                  form_factor: str | None = None, cloud: bool = True, n_points: int = 150_000,
                  sensor_noise: bool = True, camera_noise: bool = True, damage: float = 0.05,
-                 ) -> tuple[Observation, Scene]:
+                 sensor: str = "rgbd") -> tuple[Observation | list[Observation], Scene]:
     """Render one synthetic scene and its exact truth.
 
     Every choice (layout, stage, materials, lighting, pose, noise) comes from ``rng``: the same
@@ -410,23 +435,29 @@ def render_scene(rng: np.random.Generator, family: str = "hdd", *, size: tuple[i
 
     Args:
         rng: the random generator, e.g. ``np.random.default_rng(7)``.
-        family: device family (``"hdd"``).
+        family: device family (``"hdd"``, ``"gpu"`` or ``"board"``).
         size: image (width, height) in pixels.
         stage: disassembly stage (see :data:`STAGES`), random when None.
         lighting: ``"soft"``, ``"lamp"`` or ``"bright"``, random when None.
         background: ``"wood"``, ``"mat"`` or ``"steel"``, random when None.
-        form_factor: ``"3.5"`` or ``"2.5"`` for drives, random (mostly 3.5) when None.
+        form_factor: ``"3.5"`` or ``"2.5"`` for drives, random (mostly 3.5) when None; for
+            graphics cards one of :data:`~reclaim.synth.gpu.GPU_FORMS`.
         cloud: compute the point cloud.
         n_points: about this many cloud points.
         sensor_noise: depth noise, dropouts and outliers in the depth map and cloud.
         camera_noise: sensor noise, blur, vignetting and JPEG in the image.
         damage: probability of a damaged or displaced part.
+        sensor: ``"rgbd"`` (a depth camera registered to the RGB camera) or ``"thesis"`` (the
+            RGB camera straight down and a stereo camera at 45 deg to the tilting table).
 
     Returns:
         (observation, truth): the image (H, W, 3) uint8, depth (H, W) float32 metres, cloud
         (N, 3) metres in the camera frame and the rig; the truth :class:`~reclaim.scene.Scene`
-        with components (11 HDD classes), screws and artefacts, gaps and ``screw_fastens``
-        predicates, in pixels of this image and the camera frame.
+        with components (11 HDD classes, or the graphics-card classes), screws and artefacts,
+        gaps and ``screw_fastens`` predicates, in pixels of this image and the camera frame.
+        With ``sensor="thesis"`` the first element is ``[image look, stereo cloud look]`` (what
+        :meth:`~reclaim.pipeline.StateEstimator.analyze` takes) and the truth's gaps are in the
+        stereo frame.
 
     Example:
         >>> obs, truth = render_scene(np.random.default_rng(0), size=(320, 228))
@@ -435,5 +466,7 @@ def render_scene(rng: np.random.Generator, family: str = "hdd", *, size: tuple[i
     """
     r = render(rng, family, size=size, stage=stage, lighting=lighting, background_kind=background,
                form_factor=form_factor, cloud=cloud, n_points=n_points, sensor_noise=sensor_noise,
-               camera_noise=camera_noise, damage=damage)
+               camera_noise=camera_noise, damage=damage, sensor=sensor)
+    if sensor == "thesis":
+        return [r.observation, r.stereo], r.truth
     return r.observation, r.truth

@@ -27,6 +27,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from ..components.taxonomy import GPU_CLASSES
 from ..errors import InputError
 from ..io._atomic import atomic_path, atomic_write
 from ..scene import Observation, Scene
@@ -35,7 +36,10 @@ from .screwheads import HEAD_TYPE_NAMES
 
 __all__ = ["SampleWriter", "CATEGORIES", "CROP_CLASSES", "instance_map", "screw_crop"]
 
-CATEGORIES: tuple[str, ...] = HDD_CLASSES + HEAD_TYPE_NAMES + ("artefact",)
+#: COCO/VIA categories (id = index + 1): the drive classes, the head types, ``artefact``, then the
+#: graphics-card classes the drives do not have (appended, so the earlier ids stay as they were)
+CATEGORIES: tuple[str, ...] = HDD_CLASSES + HEAD_TYPE_NAMES + ("artefact",) + tuple(
+    c for c in GPU_CLASSES if c not in HDD_CLASSES)
 CROP_CLASSES: tuple[str, ...] = ("artefact",) + HEAD_TYPE_NAMES
 _DIRS = ("images", "depth", "masks", "clouds", "calibration", "truth", "crops", "annotations")
 
