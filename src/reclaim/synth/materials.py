@@ -49,6 +49,12 @@ __all__ = [
 # ------------------------------------------------------------------------------------------
 
 
+def _tint(plane: np.ndarray, color: np.ndarray) -> np.ndarray:
+    """``plane[..., None] * color`` as an (h, w, 3) image, computed plane by plane and merged (the
+    same numbers; a broadcast over a trailing axis of 3 is several times slower)."""
+    return cv2.merge([np.ascontiguousarray(plane * color[c]) for c in range(3)])
+
+
 def value_noise(rng: np.random.Generator, h: int, w: int, *, cell: float, octaves: int = 3,
                 persistence: float = 0.5) -> np.ndarray:
     """Smooth noise of roughly unit standard deviation.
@@ -243,7 +249,7 @@ def material_patch(rng: np.random.Generator, name: str, h: int, w: int, *, px_pe
         albedo = np.empty((h, w, 3), np.float32)
         albedo[:] = base
     else:
-        albedo = (1.0 + tex)[..., None] * base
+        albedo = _tint(1.0 + tex, base)
     gloss = np.full((h, w), mat.gloss, np.float32)
     mirror = np.full((h, w), mat.mirror, np.float32)
     return albedo, gloss, mirror
@@ -299,7 +305,7 @@ def _background(rng: np.random.Generator, h: int, w: int, *, kind: str, px_per_m
         edge = (np.abs(((across + rng.uniform(0, plank)) % plank) - plank / 2) > plank / 2 - 0.4)
         tone = 1.0 + 0.06 * grain - 0.10 * lines - 0.25 * edge + 0.05 * value_noise(
             rng, h, w, cell=30.0 * px_per_mm)
-        albedo = tone[..., None] * base
+        albedo = _tint(tone, base)
         gloss = np.full((h, w), 0.15, np.float32)
     elif kind == "mat":
         base = [np.array([0.12, 0.30, 0.22]), np.array([0.12, 0.20, 0.35]), np.array([0.20, 0.20, 0.21]),
@@ -307,7 +313,7 @@ def _background(rng: np.random.Generator, h: int, w: int, *, kind: str, px_per_m
         base *= rng.uniform(0.85, 1.15)
         tone = 1.0 + 0.04 * value_noise(rng, h, w, cell=3.0 * px_per_mm, octaves=3) + \
             0.03 * value_noise(rng, h, w, cell=60.0 * px_per_mm, octaves=1)
-        albedo = tone[..., None] * base
+        albedo = _tint(tone, base)
         if rng.random() < 0.5:
             step = 10.0 * px_per_mm
             img = np.zeros((h, w), np.uint8)
@@ -327,7 +333,7 @@ def _background(rng: np.random.Generator, h: int, w: int, *, kind: str, px_per_m
         tex = 0.05 * streaks(rng, h, w, angle_rad=rng.uniform(0, math.pi), length_px=40 * px_per_mm,
                              width_px=0.2 * px_per_mm)
         tex += 0.05 * value_noise(rng, h, w, cell=50 * px_per_mm, octaves=2)
-        albedo = (1.0 + tex)[..., None] * base
+        albedo = _tint(1.0 + tex, base)
         gloss = np.full((h, w), 0.45, np.float32)
     else:
         from ..errors import InputError
@@ -552,9 +558,9 @@ def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.
     d64 = d8 * d8
     d64 *= d64
     spec = gl * (0.25 * d8 + 1.2 * d64) * shadow
-    mult = sky[..., None] * amb
-    mult += dw[..., None] * key
-    add = spec[..., None] * key
+    # per colour plane, then merged: a (h, w, 1) * (3,) broadcast is several times slower
+    mult = cv2.merge([sky * amb[c] + dw * key[c] for c in range(3)])
+    add = _tint(spec, key)
     # room reflection: out = (1 - m) * albedo * lum + m * refl * (0.55 + 0.45 albedo) * s + spec
     eh, ew = env.shape[:2]
     if float(mr.max()) > 0.0:
@@ -567,10 +573,12 @@ def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.
         my = (yy * 0.8 + 0.1 + 0.9 * ny[y0:y1, x0:x1]) * (eh - 1)
         refl = cv2.remap(env, mx.astype(np.float32), my.astype(np.float32), cv2.INTER_LINEAR,
                          borderMode=cv2.BORDER_REFLECT)
-        m = mr[y0:y1, x0:x1, None]
-        refl *= m * (0.35 + 0.65 * shadow_l[y0:y1, x0:x1, None])
+        m = mr[y0:y1, x0:x1]
+        wr = m * (0.35 + 0.65 * shadow_l[y0:y1, x0:x1])
+        refl *= cv2.merge([wr, wr, wr])
         sub = mult[y0:y1, x0:x1]
-        sub *= 1.0 - m
+        keep = 1.0 - m
+        sub *= cv2.merge([keep, keep, keep])
         sub += 0.45 * refl
         add[y0:y1, x0:x1] += 0.55 * refl
     del alb
