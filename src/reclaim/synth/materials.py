@@ -50,8 +50,10 @@ __all__ = [
 
 
 def _tint(plane: np.ndarray, color: np.ndarray) -> np.ndarray:
-    """``plane[..., None] * color`` as an (h, w, 3) image, computed plane by plane and merged (the
-    same numbers; a broadcast over a trailing axis of 3 is several times slower)."""
+    """``plane[..., None] * color`` as an (h, w, 3) image, computed plane by plane and merged.
+
+    The same numbers; a broadcast over a trailing axis of 3 is several times slower.
+    """
     return cv2.merge([np.ascontiguousarray(plane * color[c]) for c in range(3)])
 
 
