@@ -783,18 +783,24 @@ class Scene:
         raise KeyError(id)
 
     def with_ids(self) -> Scene:
-        """A copy where entities without an id get ``<kind>_<n>`` ids, unique per list."""
+        """A copy where entities without an id get ``<label>_<n>`` ids, unique per list.
+
+        ``magnet_0``, ``screw_2``; ``<kind>_<n>`` for an entity without a label.
+        """
         out = {}
         for name in ("components", "screws", "wires", "gaps"):
             ents = getattr(self, name)
             used = {e.id for e in ents if e.id}
-            n = 0
+            counters: dict[str, int] = {}
             new = []
             for e in ents:
                 if not e.id:
-                    while f"{e.kind}_{n}" in used:
+                    base = (getattr(e, "label", "") or e.kind).replace(" ", "_")
+                    n = counters.get(base, 0)
+                    while f"{base}_{n}" in used:
                         n += 1
-                    e = e.replace(id=f"{e.kind}_{n}")
+                    counters[base] = n + 1
+                    e = e.replace(id=f"{base}_{n}")
                     used.add(e.id)
                 new.append(e)
             out[name] = Entities(new)

@@ -686,7 +686,7 @@ def test_foreign_via_ids_do_not_merge_regions():
         {"shape_attributes": square, "region_attributes": {"label": "pcb", "id": "3"}},
         {"shape_attributes": other, "region_attributes": {"label": "pcb", "id": "3"}}]}}
     comps = read_via_json(doc, image_sizes={"k.png": (20, 20)})["k.png"].components
-    assert [c.id for c in comps] == ["component_0", "component_1"]
+    assert [c.id for c in comps] == ["pcb_0", "pcb_1"]
     tri = cocomask.decode(cocomask.frPyObjects([[10, 1, 15, 1, 15, 6]], 20, 20)[0])
     assert [c.area_px for c in comps] == [16, int(tri.sum())]
 
