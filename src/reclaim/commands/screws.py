@@ -187,6 +187,9 @@ def evaluate(
     synthetic: Annotated[int, typer.Option(help="render this many fresh drive scenes")] = 0,
     seed: Annotated[int, typer.Option(help="first seed of the rendered scenes")] = 900_000,
     family: Annotated[str, typer.Option(help="rendered family: hdd (drives) or board (every head type)")] = "hdd",
+    unscrewed: Annotated[int, typer.Option(help="render this many open drives whose clamp, magnet and bracket "
+                                                "screws were taken out: how many of their empty holes are "
+                                                "taken for screws")] = 0,
     boxes: Annotated[Path | None, typer.Option(help="box list: 'path x0,y0,x1,y1,class ...' per line")] = None,
     coco: Annotated[Path | None, typer.Option(help="COCO JSON with screw boxes")] = None,
     images: Annotated[Path | None, typer.Option(help="image folder for --boxes/--coco")] = None,
@@ -210,6 +213,8 @@ def evaluate(
                                   progress=True)
         curves[f"synthetic {family}"] = r.pop("curve")
         results["synthetic"] = r
+    if unscrewed:
+        results["unscrewed"] = ev.evaluate_unscrewed(det, range(seed, seed + unscrewed))
     sets = {}
     if boxes is not None:
         sets["boxes"] = ev.read_box_lines(boxes, root=images)
@@ -222,20 +227,25 @@ def evaluate(
         curves[name] = r.pop("curve")
         results[name] = r
     if not results:
-        raise InputError("evaluate screws: give --synthetic N, --boxes, --coco or --yolo")
+        raise InputError("evaluate screws: give --synthetic N, --unscrewed N, --boxes, --coco or --yolo")
     out.mkdir(parents=True, exist_ok=True)
-    ev.pr_picture(curves, out / "pr.png")
+    if curves:
+        ev.pr_picture(curves, out / "pr.png")
     (out / "metrics.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
     if as_json:
         typer.echo(json.dumps(results, indent=1, default=float))
         return
     for name, r in results.items():
+        if name == "unscrewed":
+            typer.echo(f"unscrewed: {r['holes_taken_for_screws']} of {r['holes']} empty holes left by screws taken "
+                       f"out were taken for screws ({r['hole_false_positive_rate']:.1%}) in {r['images']} drives")
+            continue
         typer.echo(f"{name}: AP50 {r['ap50']:.3f} over {r['screws']} screws in {r['images']} images; "
                    f"candidate recall {r['candidate_recall']:.3f} (mean IoU {r['candidate_mean_iou']:.3f})"
                    + (f"; type accuracy {r['type_accuracy']:.3f} (drive {r['drive_accuracy']:.3f}); "
                       f"Acc_P {r['pipeline_accuracy']:.3f}"
                       if "type_accuracy" in r else ""))
-    typer.echo(f"precision-recall picture: {out / 'pr.png'}; figures: {out / 'metrics.json'}")
+    typer.echo((f"precision-recall picture: {out / 'pr.png'}; " if curves else "") + f"figures: {out / 'metrics.json'}")
 
 
 def register(app: typer.Typer) -> None:

@@ -291,6 +291,41 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
             "per_type_ap50": per_type, "curve": agn}
 
 
+def evaluate_unscrewed(detector: Any, seeds: Iterable[int], *, size: tuple[int, int] = (1382, 986),
+                       unscrew: tuple[str, ...] = ("platters_clamp", "magnet", "head_contacts")) -> dict[str, Any]:
+    """Open drives whose screws on ``unscrew`` parts were taken out: the empty holes left where
+    they were (the artefacts above all not to take for screws) and the screws still in.
+
+    Returns the holes, how many a detection claims as a screw (its centre within 0.6 hole radii,
+    at least 3 px), the remaining screws and their recall, and the AP50 on the remaining screws.
+    """
+    from ..synth.hdd import Edit
+    from ..synth.render import render
+
+    holes = taken = 0
+    preds, truths = [], []
+    for seed in seeds:
+        r = render(np.random.default_rng(seed), "hdd", size=size, stage="lid_off", cloud=False,
+                   edit=Edit(unscrew=frozenset(unscrew)))
+        truth = r.truth
+        mpp = float(truth.metadata["mm_per_px_table"])
+        det = detector.detect(r.observation.rgb, mm_per_px=mpp)
+        hole = [a for a in truth.screws if a.id.startswith("hole_")]
+        holes += len(hole)
+        if len(det):
+            dxy = np.array([d.center_xy for d in det], float)
+            for h in hole:
+                d = np.linalg.norm(dxy - np.asarray(h.center_xy), axis=1)
+                taken += int((d <= max(0.6 * h.radius_px, 3.0)).any())
+        preds.append(Boxes.from_screws(det))
+        truths.append(Boxes.from_screws(truth.screws))
+    agn = average_precision(preds, truths)
+    n_gt = sum(len(t) for t in truths)
+    return {"images": len(list(truths)), "holes": holes, "holes_taken_for_screws": taken,
+            "hole_false_positive_rate": taken / holes if holes else float("nan"), "screws": n_gt,
+            "recall": agn["tp"] / max(n_gt, 1), "ap50": agn["ap"], "detections": agn["n_det"]}
+
+
 def evaluate_real(detector: Any, truth: dict[str, Boxes], *, mm_per_px: float | None = None,
                   progress: bool = False) -> dict[str, Any]:
     """Score a detector on real photos with screw boxes (class-agnostic: screw or not).

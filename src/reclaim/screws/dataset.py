@@ -179,7 +179,7 @@ def _jitter(rng: np.random.Generator, xy: np.ndarray, r: np.ndarray, k: int) -> 
 def render_crop_dataset(seeds: Iterable[int], *, cfg: ScrewConfig | None = None, size: int = 64,
                         margin: float = 0.4, image_size: tuple[int, int] = (1382, 986), jitter: int = 2,
                         max_negatives_per_image: int = 25, out: str | Path | None = None,
-                        family: str = "hdd", progress: bool = False) -> CropSet:
+                        family: str = "hdd", p_unscrewed: float = 0.0, progress: bool = False) -> CropSet:
     """Render one scene per seed, propose candidates and return (and optionally write) labelled crops.
 
     Args:
@@ -192,6 +192,9 @@ def render_crop_dataset(seeds: Iterable[int], *, cfg: ScrewConfig | None = None,
         max_negatives_per_image: at most this many unmatched Hough candidates kept per scene.
         out: when given, write the crops in the folder layout (class folders + index.csv).
         family: ``"hdd"`` (drives) or ``"board"`` (screw boards: every head type).
+        p_unscrewed: share of drive scenes rendered open with some parts' screws taken out
+            (their empty holes, where a screw was, are the artefacts a detector must not take
+            for screws; :class:`~reclaim.synth.hdd.Edit`).
         progress: show a progress bar.
     """
     from ..synth import render_scene
@@ -207,7 +210,17 @@ def render_crop_dataset(seeds: Iterable[int], *, cfg: ScrewConfig | None = None,
         it = tqdm(seeds, desc="render crops", dynamic_ncols=True)
     for seed in it:
         rng = np.random.default_rng(seed)
-        obs, truth = render_scene(rng, family, size=image_size, cloud=False)
+        if family == "hdd" and p_unscrewed > 0 and np.random.default_rng([seed, 7]).random() < p_unscrewed:
+            from ..synth.hdd import Edit
+            from ..synth.render import render
+
+            pick = np.random.default_rng([seed, 8])
+            hosts = ("platters_clamp", "magnet", "head_contacts", "rw_head")
+            out_of = frozenset(h for h in hosts if pick.random() < 0.6) or frozenset({"platters_clamp"})
+            r = render(rng, family, size=image_size, stage="lid_off", cloud=False, edit=Edit(unscrew=out_of))
+            obs, truth = r.observation, r.truth
+        else:
+            obs, truth = render_scene(rng, family, size=image_size, cloud=False)
         mpp = float(truth.metadata.get("mm_per_px_table", np.nan))
         c = find_candidates(obs.rgb, cfg, mm_per_px=mpp)
         lab, off, _ = label_candidates(c, truth)
