@@ -153,8 +153,8 @@ class ScrewConfig(BlockConfig):
     refine_passes: int = Field(
         2, ge=1, le=4, description="classifier passes: later ones re-crop accepted screws on their refined circles")
     candidates: Literal["hough", "heatmap", "fused"] = Field(
-        "hough", description="candidate source: Hough circles, the learned centre heatmap, or both (fused; "
-        "the heatmap needs weights: heatmap_weights)")
+        "fused", description="candidate source: Hough circles, the learned centre heatmap, or both (fused, the "
+        "default; without heatmap weights in the install, Hough alone)")
     heatmap_weights: str | None = Field(None, description="centre-heatmap weights file; None = shipped")
     heatmap_threshold: float | None = Field(
         None, ge=0, le=1, description="heatmap peak threshold; None = the model card's")
