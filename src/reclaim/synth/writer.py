@@ -105,9 +105,13 @@ class SampleWriter:
             (self.out / d).mkdir(parents=True, exist_ok=True)
         for c in CROP_CLASSES if "crops" in fm else ():
             (self.out / "crops" / c).mkdir(exist_ok=True)
-        self._coco_images: list[dict[str, Any]] = []
-        self._coco_anns: list[dict[str, Any]] = []
-        self._via: dict[str, Any] = {}
+        # COCO and VIA entries are spooled to disk one line per item and assembled at close: memory
+        # stays flat however many samples are written
+        self._spool = self.out / "annotations" / ".spool"
+        self._spool.mkdir(parents=True, exist_ok=True)
+        self._spools = {k: open(self._spool / f"{k}.jsonl", "w", encoding="utf-8")
+                        for k in ("coco_images", "coco_anns", "via")}
+        self._n_images = self._n_anns = 0
         self._names: list[str] = []
         self._counts: dict[str, int] = {}
 
@@ -161,39 +165,73 @@ class SampleWriter:
             from ..io.annotations import coco_json
 
             doc = coco_json({fname: light}, categories=list(CATEGORIES))
-            iid = len(self._coco_images) + 1
+            iid = self._n_images + 1
             for im in doc["images"]:
                 im["id"] = iid
-                self._coco_images.append(im)
+                self._spools["coco_images"].write(json.dumps(im, allow_nan=False) + "\n")
+                self._n_images += 1
             for ann in doc["annotations"]:
-                ann["id"] = len(self._coco_anns) + 1
+                self._n_anns += 1
+                ann["id"] = self._n_anns
                 ann["image_id"] = iid
-                self._coco_anns.append(ann)
+                self._spools["coco_anns"].write(json.dumps(ann, allow_nan=False) + "\n")
         if "via" in self.formats:
             from ..io.annotations import via_json
 
-            self._via.update(via_json({fname: light}, project=False))
+            for key, entry in via_json({fname: light}, project=False).items():
+                self._spools["via"].write(json.dumps([key, entry], allow_nan=False) + "\n")
         self._names.append(name)
         return name
+
+    def _items(self, kind: str):
+        """The spooled entries of ``kind``, one at a time."""
+        with open(self._spool / f"{kind}.jsonl", encoding="utf-8") as fh:
+            for line in fh:
+                yield json.loads(line)
+
+    def _stream_json(self, path: Path, head: dict[str, Any], lists: dict[str, Any]) -> None:
+        """Write ``head`` plus, per key of ``lists``, a JSON array or object streamed from an iterator."""
+        with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as fh:
+            body = json.dumps(head, allow_nan=False)
+            fh.write(body[:-1] + (", " if head else ""))
+            for k, (key, (kind, items)) in enumerate(lists.items()):
+                fh.write(("" if k == 0 else ", ") + json.dumps(key) + (": [" if kind == "list" else ": {"))
+                for i, item in enumerate(items):
+                    sep = "" if i == 0 else ", "
+                    if kind == "list":
+                        fh.write(sep + json.dumps(item, allow_nan=False))
+                    else:
+                        fh.write(sep + json.dumps(item[0]) + ": " + json.dumps(item[1], allow_nan=False))
+                fh.write("]" if kind == "list" else "}")
+            fh.write("}")
 
     def close(self) -> Path:
         """Write the COCO and VIA files and the index; returns the index path."""
         o = self.out
+        for fh in self._spools.values():
+            fh.close()
         if "coco" in self.formats:
             cats = [{"id": i + 1, "name": c, "supercategory": "screw" if c in HEAD_TYPE_NAMES else
                      ("artefact" if c == "artefact" else "component")} for i, c in enumerate(CATEGORIES)]
-            doc = {"info": {"description": "reclaim synthetic scenes"}, "licenses": [],
-                   "images": self._coco_images, "annotations": self._coco_anns, "categories": cats}
-            atomic_write(o / "annotations" / "coco.json", json.dumps(doc, allow_nan=False))
+            self._stream_json(o / "annotations" / "coco.json",
+                              {"info": {"description": "reclaim synthetic scenes"}, "licenses": [],
+                               "categories": cats},
+                              {"images": ("list", self._items("coco_images")),
+                               "annotations": ("list", self._items("coco_anns"))})
         if "via" in self.formats:
             from ..io.annotations import via_json
 
             proj = via_json({}, project=True)
-            proj["_via_img_metadata"] = self._via
-            proj["_via_image_id_list"] = list(self._via)
+            proj.pop("_via_img_metadata", None)
+            proj.pop("_via_image_id_list", None)
             labels = proj["_via_attributes"]["region"]["label"]["options"]
             labels.update({c: "" for c in CATEGORIES})
-            atomic_write(o / "annotations" / "via.json", json.dumps(proj, allow_nan=False))
+            self._stream_json(o / "annotations" / "via.json", proj,
+                              {"_via_img_metadata": ("dict", self._items("via")),
+                               "_via_image_id_list": ("list", (key for key, _ in self._items("via")))})
+        for kind in self._spools:
+            (self._spool / f"{kind}.jsonl").unlink(missing_ok=True)
+        self._spool.rmdir()
         index = {"samples": self._names, "formats": sorted(self.formats), "crops": self._counts,
                  "categories": list(CATEGORIES)}
         return atomic_write(o / "index.json", json.dumps(index, indent=1))
