@@ -14,8 +14,9 @@ from .helpers import FRESH_SEED
 pytest.importorskip("torch")
 
 #: measured with the shipped model on these three scenes: see docs/components.md
-MIN_SEGM_AP50 = 0.80  # measured 0.889 (held-out 40 scenes: 0.865)
-MIN_MEAN_F = 0.75  # measured 0.853 (held-out 40 scenes: 0.754)
+MIN_SEGM_AP = 0.65  # measured 0.749 (held-out 40 scenes: 0.740 and 0.707)
+MIN_SEGM_AP50 = 0.80  # measured 0.889 (held-out 40 scenes: 0.964 and 0.954)
+MIN_MEAN_F = 0.80  # measured 0.877 (held-out 40 scenes: 0.870 and 0.854)
 
 
 @pytest.fixture(scope="module")
@@ -41,9 +42,23 @@ def test_shipped_model_card():
 def test_shipped_model_on_fresh_scenes(evaluation):
     ev = evaluation
     assert ev.n_images == 3
+    assert ev.segm["AP"] >= MIN_SEGM_AP, ev.table()
     assert ev.segm["AP50"] >= MIN_SEGM_AP50, ev.table()
     assert ev.mean_f >= MIN_MEAN_F, ev.table()
     big = {r["class"]: r for r in ev.per_class}
     for name in ("bay", "platter"):
         if name in big and big[name]["truth"]:
             assert big[name]["segm_AP50"] >= 0.8, ev.table()
+
+
+@pytest.mark.slow
+def test_shipped_model_meets_the_synthetic_targets():
+    """The issue's targets on 40 drives rendered now with a seed drawn now: mask AP >= 0.70, AP50 >= 0.90."""
+    import numpy as np
+
+    from reclaim.components import ComponentSegmenter
+    from reclaim.eval.components import evaluate_segmenter, synthetic_scenes
+
+    seed = int(np.random.SeedSequence().entropy % 1_000_000) + 3_000_000
+    ev = evaluate_segmenter(ComponentSegmenter(), synthetic_scenes(40, seed=seed, size=(1382, 986)))
+    assert ev.segm["AP"] >= 0.70 and ev.segm["AP50"] >= 0.90, (seed, ev.table())
