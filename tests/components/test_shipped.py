@@ -14,9 +14,9 @@ from .helpers import FRESH_SEED
 pytest.importorskip("torch")
 
 #: measured with the shipped model on these three scenes: see docs/components.md
-MIN_SEGM_AP = 0.65  # measured 0.749 (held-out 40 scenes: 0.740 and 0.707)
-MIN_SEGM_AP50 = 0.80  # measured 0.889 (held-out 40 scenes: 0.964 and 0.954)
-MIN_MEAN_F = 0.80  # measured 0.877 (held-out 40 scenes: 0.870 and 0.854)
+MIN_SEGM_AP = 0.65  # measured 0.768 (held-out 40 scenes: 0.753 and 0.724)
+MIN_SEGM_AP50 = 0.80  # measured 1.000 (held-out 40 scenes: 0.961 and 0.959)
+MIN_MEAN_F = 0.80  # measured 0.928 (held-out 40 scenes: 0.875 and 0.862)
 
 
 @pytest.fixture(scope="module")
