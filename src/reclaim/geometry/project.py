@@ -322,8 +322,7 @@ def project_scene(scene: Scene, rig: Rig | Projector, *, joints: Iterable[Joint]
     if len(scene.components):
         comps = list(scene.components)
         if depth_map is not None:
-            comps = [c if c.height_m is not None or c.mask is None else
-                     c.replace(height_m=_mask_height(c.mask, lifted)) for c in comps]
+            comps = _with_heights(comps, lifted)
         h = np.array([c.height_m if c.height_m is not None else 0.0 for c in comps])
         W = lifted(np.stack([c.center_xy for c in comps]), h)
         out["components"] = Entities(c.replace(world_xyz=vec(w)) for c, w in zip(comps, W, strict=True))
@@ -347,12 +346,27 @@ def project_scene(scene: Scene, rig: Rig | Projector, *, joints: Iterable[Joint]
     return scene.replace(metadata=meta, **out)
 
 
-def _mask_height(mask: np.ndarray, lift: Any, n: int = 400) -> float | None:
-    """The median world height (m) over a mask's pixels (a fixed sample of ``n``), from depth."""
-    ys, xs = np.nonzero(mask)
-    if len(xs) == 0:
-        return None
-    k = np.linspace(0, len(xs) - 1, min(n, len(xs))).astype(int)
-    pts = lift(np.stack([xs[k] + 0.5, ys[k] + 0.5], axis=1).astype(np.float64))
-    z = pts[:, 2][np.isfinite(pts[:, 2])]
-    return float(np.median(z)) if len(z) else None
+def _with_heights(comps: list, lift: Any, n: int = 400) -> list:
+    """Components with ``height_m`` where they had none; one lift for all of them.
+
+    The height is the median world height over a fixed sample of ``n`` of each mask's pixels, from depth.
+    """
+    todo, pix = [], []
+    for k, c in enumerate(comps):
+        if c.height_m is None and c.mask is not None:
+            ys, xs = np.nonzero(c.mask)
+            if len(xs):
+                i = np.linspace(0, len(xs) - 1, min(n, len(xs))).astype(int)
+                todo.append((k, len(i)))
+                pix.append(np.stack([xs[i] + 0.5, ys[i] + 0.5], axis=1).astype(np.float64))
+    if not todo:
+        return comps
+    z = lift(np.concatenate(pix))[:, 2]
+    out, at = list(comps), 0
+    for k, m in todo:
+        zk = z[at:at + m]
+        at += m
+        zk = zk[np.isfinite(zk)]
+        if len(zk):
+            out[k] = comps[k].replace(height_m=float(np.median(zk)))
+    return out
