@@ -229,7 +229,7 @@ class ComponentSegmenter:
             :class:`~reclaim.scene.Entities` of :class:`~reclaim.scene.Component` sorted by score:
             ``label``, ``score``, ``bbox_xyxy`` (exclusive, of the mask), ``center_xy`` (mask
             centroid), ``mask`` (H, W) bool at full resolution and ``area_px``; ids
-            ``component_0``, ``component_1``... Empty masks are dropped, and so are classes
+            ``<label>_<n>`` (``platter_0``, ``bay_0``). Empty masks are dropped, and so are classes
             outside the configured ``family`` (``"auto"`` keeps every class of the model).
         """
         from .taxonomy import TAXONOMY
@@ -253,7 +253,9 @@ class ComponentSegmenter:
                 x0 = y0 = 0
             bbox = np.array([xs.min() + x0, ys.min() + y0, xs.max() + x0 + 1, ys.max() + y0 + 1], np.float64)
             center = np.array([xs.mean() + x0, ys.mean() + y0])
-            out.append(Component(id=f"component_{len(out)}", label=self.classes[int(label)], score=float(score),
+            lab = self.classes[int(label)]
+            n = sum(c.label == lab for c in out)
+            out.append(Component(id=f"{lab}_{n}", label=lab, score=float(score),
                                  bbox_xyxy=bbox, center_xy=center, mask=mask, area_px=int(len(xs))))
         return Entities(out)
 
