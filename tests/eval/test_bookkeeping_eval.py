@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from reclaim.bookkeeping import compare_scenes, mask_shift_px, stayed
-from reclaim.eval.bookkeeping import SequenceEvaluation, evaluate_sequence, match_to_truth, truth_analyzer
+from reclaim.eval.bookkeeping import SequenceEvaluation, evaluate_sequence, truth_analyzer
 from reclaim.scene import Component, Scene
 from reclaim.synth.sequence import render_sequence
 
@@ -63,15 +63,6 @@ def test_exact_detections_register_every_event(seed):
     for kind in ("removed", "moved", "unchanged", "action_failed"):
         assert tot[kind]["observable"] >= 1 and tot[kind]["recall"] == 1.0, kind
     assert tot["unchanged_parts_screws"]["recall"] == 1.0
-
-
-def test_match_to_truth():
-    shape = (100, 120)
-    t = Scene(components=[Component.from_mask(disc(shape, (40, 50), 20), id="magnet_0", label="magnet")])
-    p = Scene(components=[Component.from_mask(disc(shape, (42, 50), 20), id="x", label="magnet"),
-                          Component.from_mask(disc(shape, (90, 50), 8), id="y", label="magnet")])
-    assert match_to_truth(p, t) == {"x": "magnet_0"}
-    assert match_to_truth(Scene(components=[p.components[0].replace(label="pcb")]), t) == {}
 
 
 @pytest.mark.slow

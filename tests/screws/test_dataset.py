@@ -70,19 +70,15 @@ def test_unscrewed_drives_give_hole_artefact_crops(tmp_path):
     """Drives rendered with screws taken out: the empty holes where they were are artefact crops."""
     import csv
 
-    from reclaim.screws.dataset import render_crop_dataset
-    from reclaim.synth.hdd import Edit
+    from reclaim.screws.dataset import render_crop_dataset, unscrewed_edit
     from reclaim.synth.render import render
 
     seed = int(np.random.SeedSequence().entropy % 10_000) + 90_000
     render_crop_dataset([seed], size=32, image_size=(691, 493), p_unscrewed=1.0, jitter=1, out=tmp_path)
     rows = list(csv.DictReader(open(next(tmp_path.rglob("index.csv")), encoding="utf-8")))
-    # the same drive, as the dataset drew it: which parts lost their screws comes from the seed
-    pick = np.random.default_rng([seed, 8])
-    hosts = ("platters_clamp", "magnet", "head_contacts", "rw_head")
-    out_of = frozenset(h for h in hosts if pick.random() < 0.6) or frozenset({"platters_clamp"})
+    # the same drive, as the dataset drew it
     truth = render(np.random.default_rng(seed), "hdd", size=(691, 493), stage="lid_off", cloud=False,
-                   edit=Edit(unscrew=out_of)).truth
+                   edit=unscrewed_edit(seed)).truth
     holes = [a for a in truth.screws if a.id.startswith("hole_")]
     if not holes:
         pytest.skip("this drive had no screws on the unscrewed parts")

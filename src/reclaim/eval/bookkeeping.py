@@ -26,7 +26,7 @@ import numpy as np
 
 from ..scene import Affordance, Scene, SceneReport
 
-__all__ = ["StepResult", "SequenceEvaluation", "match_to_truth", "evaluate_sequence", "truth_analyzer"]
+__all__ = ["StepResult", "SequenceEvaluation", "evaluate_sequence", "truth_analyzer"]
 
 _EVENTS = ("removed", "moved", "added", "unchanged", "action_failed")
 #: change labels that are not parts or screws (the sequences' truth events are about parts and screws)
@@ -99,41 +99,6 @@ class SequenceEvaluation:
                 "all_registered": self.all_registered}
 
 
-def _iou(a: np.ndarray, b: np.ndarray) -> float:
-    inter = np.logical_and(a, b).sum()
-    union = np.logical_or(a, b).sum()
-    return float(inter / union) if union else 0.0
-
-
-def match_to_truth(pred: Scene, truth: Scene, *, min_iou: float = 0.5, screw_tol: float = 0.6) -> dict[str, str]:
-    """Predicted id -> truth id for the components (same label, mask IoU >= ``min_iou``) and the
-    screws (centre within ``screw_tol`` truth radii, at least 6 px) of one look; Hungarian on each.
-    """
-    from scipy.optimize import linear_sum_assignment
-
-    out: dict[str, str] = {}
-    pc, tc = list(pred.components), list(truth.components)
-    if pc and tc:
-        cost = np.ones((len(pc), len(tc)))
-        for i, p in enumerate(pc):
-            for j, t in enumerate(tc):
-                if p.label == t.label and p.mask is not None and t.mask is not None and p.mask.shape == t.mask.shape:
-                    cost[i, j] = 1.0 - _iou(p.mask, t.mask)
-        for i, j in zip(*linear_sum_assignment(cost), strict=True):
-            if cost[i, j] <= 1.0 - min_iou:
-                out[pc[i].id] = tc[j].id
-    ps = [s for s in pred.screws if s.label == "screw"]
-    ts = [s for s in truth.screws if s.label == "screw"]
-    if ps and ts:
-        d = np.array([[np.linalg.norm(np.subtract(p.center_xy, t.center_xy)) for t in ts] for p in ps])
-        tol = np.array([max(screw_tol * float(t.radius_px or 0.0), 6.0) for t in ts])[None, :]
-        cost = np.where(d <= tol, d / tol, 1e6)
-        for i, j in zip(*linear_sum_assignment(cost), strict=True):
-            if cost[i, j] < 1e6:
-                out[ps[i].id] = ts[j].id
-    return out
-
-
 def truth_analyzer(seed: int = 0) -> Callable[[Any, Affordance | None], SceneReport]:
     """An "analysis" that returns each look's truth (screws only, own ids, shuffled): the
     bookkeeping measured on exact detections. Keeps book in its own session.
@@ -186,6 +151,7 @@ def evaluate_sequence(frames: Sequence[Any], analyze: Callable[[Any, Affordance 
         The per-step results; ``totals()`` gives recall per event kind and the false events.
     """
     from ..synth.sequence import truth_events
+    from .predicates import match_entities
 
     if analyze is None:
         if estimator is None:
@@ -207,7 +173,8 @@ def evaluate_sequence(frames: Sequence[Any], analyze: Callable[[Any, Affordance 
         t2p_prev = {t: p for p, t in prev_p2t.items()}
         action, target_truth = _action(frame, t2p_prev, prev.truth if prev else None, events)
         report = analyze(frame, action)
-        p2t = match_to_truth(report.scene, frame.truth)
+        m = match_entities(report.scene.replace(gaps=[]), frame.truth.replace(gaps=[]))
+        p2t = {**m.components, **m.screws}  # predicted id -> truth id (the events are about these)
         if prev is not None:
             if action is not None and target_truth is not None:
                 gone = target_truth in events.get("removed", []) or target_truth in events.get("moved", [])

@@ -176,6 +176,18 @@ def _jitter(rng: np.random.Generator, xy: np.ndarray, r: np.ndarray, k: int) -> 
     return xy, r
 
 
+def unscrewed_edit(seed: int):
+    """The parts whose screws were taken out in the open drive ``render_crop_dataset`` draws for ``seed``.
+
+    Each of clamp, magnet, bracket and arm with probability 0.6, at least the clamp.
+    """
+    from ..synth.hdd import Edit
+
+    pick = np.random.default_rng([seed, 8])
+    hosts = ("platters_clamp", "magnet", "head_contacts", "rw_head")
+    return Edit(unscrew=frozenset(h for h in hosts if pick.random() < 0.6) or frozenset({"platters_clamp"}))
+
+
 def render_crop_dataset(seeds: Iterable[int], *, cfg: ScrewConfig | None = None, size: int = 64,
                         margin: float = 0.4, image_size: tuple[int, int] = (1382, 986), jitter: int = 2,
                         max_negatives_per_image: int = 25, out: str | Path | None = None,
@@ -211,13 +223,9 @@ def render_crop_dataset(seeds: Iterable[int], *, cfg: ScrewConfig | None = None,
     for seed in it:
         rng = np.random.default_rng(seed)
         if family == "hdd" and p_unscrewed > 0 and np.random.default_rng([seed, 7]).random() < p_unscrewed:
-            from ..synth.hdd import Edit
             from ..synth.render import render
 
-            pick = np.random.default_rng([seed, 8])
-            hosts = ("platters_clamp", "magnet", "head_contacts", "rw_head")
-            out_of = frozenset(h for h in hosts if pick.random() < 0.6) or frozenset({"platters_clamp"})
-            r = render(rng, family, size=image_size, stage="lid_off", cloud=False, edit=Edit(unscrew=out_of))
+            r = render(rng, family, size=image_size, stage="lid_off", cloud=False, edit=unscrewed_edit(seed))
             obs, truth = r.observation, r.truth
         else:
             obs, truth = render_scene(rng, family, size=image_size, cloud=False)

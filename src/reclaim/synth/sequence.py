@@ -143,10 +143,6 @@ def render_sequence(seed: int, *, steps: tuple[Step, ...] = DISASSEMBLY, size: t
     return frames
 
 
-def _centre(e: Any) -> np.ndarray:
-    return np.asarray(e.center_xy, float)
-
-
 def truth_events(prev: Scene, cur: Scene, *, prev_step: Step | None = None, step: Step | None = None
                  ) -> dict[str, list[str]]:
     """What changed between two truth looks of a sequence (components and screws; artefacts left out).
