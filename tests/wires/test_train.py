@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -45,3 +47,36 @@ def test_train_smoke_resume_and_load(data, tmp_path):
     seg = WireSegmenter(WireConfig(weights=str(out / "wires.safetensors"), work_long_side=64), threads=1)
     assert seg.card["training"]["epochs_done"] == 2
     assert seg.predict_mask(np.zeros((48, 64, 3), np.uint8)).shape == (48, 64)
+
+
+def test_fine_tune_from_init_starts_from_its_weights(data, tmp_path):
+    """``init=`` loads the given wire weights (not ImageNet) and records them in the card."""
+    pytest.importorskip("torch")
+    from reclaim.nn.weights import load_weights
+    from reclaim.wires.train import train_wires
+
+    base = tmp_path / "base"
+    train_wires(data, base, epochs=1, steps_per_epoch=1, batch_size=1, crop=64, val_scenes=0, progress=False,
+                decoder_channels=(32, 24, 16, 16, 8))
+    r = train_wires(data, tmp_path / "ft", epochs=1, steps_per_epoch=1, batch_size=1, crop=64, val_scenes=0,
+                    progress=False, lr=0.0, init=base / "wires.safetensors")
+    s0, _ = load_weights(base / "wires.safetensors")
+    s1, card = load_weights(r["weights"])
+    assert card["architecture_params"]["decoder_channels"] == [32, 24, 16, 16, 8]  # taken from the init card
+    assert card["training"]["init"].endswith("wires.safetensors") and card["training"]["init_card"]["steps"] == 1
+    # lr 0 and one step: the weights are the init's (up to fp16 storage and BN running stats)
+    conv = [k for k in s0 if k.endswith(".weight") and s0[k].ndim == 4]
+    assert conv and all(float((s0[k] - s1[k]).abs().max()) == 0.0 for k in conv)
+
+
+def test_fine_tune_rejects_foreign_weights(data, tmp_path):
+    pytest.importorskip("torch")
+    import reclaim
+    from reclaim.errors import InputError, ModelError
+    from reclaim.wires.train import train_wires
+
+    foreign = Path(reclaim.__file__).parent / "weights" / "screws.safetensors"
+
+    with pytest.raises((InputError, ModelError), match="screws|not a wire UNet|architecture"):
+        train_wires(data, tmp_path / "ft", epochs=1, steps_per_epoch=1, batch_size=1, crop=64, val_scenes=0,
+                    progress=False, init=foreign)

@@ -206,6 +206,8 @@ def train(
     val_scenes: Annotated[int, typer.Option("--val-scenes", help="fresh synthetic validation scenes")] = 4,
     no_pretrained: Annotated[bool, typer.Option("--no-pretrained", help="random encoder init")] = False,
     no_resume: Annotated[bool, typer.Option("--no-resume", help="start over even if OUT/last.ckpt exists")] = False,
+    init: Annotated[Path | None, typer.Option("--init", help="fine-tune from these wire weights instead of "
+                                                             "ImageNet (e.g. the shipped wires.safetensors)")] = None,
 ) -> None:
     """Train the wire UNet (progress bar, checkpoints, resume); writes OUT/wires.safetensors + wires.json."""
     from ..errors import InputError
@@ -215,7 +217,7 @@ def train(
         raise InputError("--epochs, --steps and --batch-size must be >= 1")
     res = train_wires(data, out, epochs=epochs, steps_per_epoch=steps, batch_size=batch_size, crop=crop, lr=lr,
                       seed=seed, threads=threads, limit=limit, val_scenes=val_scenes, pretrained=not no_pretrained,
-                      resume=not no_resume)
+                      resume=not no_resume, init=init)
     last = res["history"][-1] if res["history"] else {}
     typer.echo(f"trained {len(res['history'])} epochs; weights {res['weights']}; last epoch: "
                + ", ".join(f"{k} {v:.4f}" for k, v in last.items() if isinstance(v, float)))
