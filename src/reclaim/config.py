@@ -226,6 +226,12 @@ class GapConfig(BlockConfig):
         "of the top envelope: multi-level devices), or auto: local when the plane makes one gap of the interior")
     local_surface_radius_m: float = Field(
         0.008, gt=0, description="local surface: radius of the closing disc (cavities up to ~2x as wide are gaps)")
+    level_area_cm2: float = Field(
+        20.0, gt=0, description="surface auto: a plane-surface gap with a larger opening (cm2) is a lower level "
+        "of a multi-level device (a platter below the rim), so the local surface is used")
+    local_surface_median_cells: int = Field(
+        5, ge=1, description="local surface: median filter (cells of voxel_size_m) over the top envelope before "
+        "the closing, so that depth speckle (mirror platters) does not lift it; 1 = none")
     local_min_volume_cm3: float = Field(
         2.0, ge=0, description="local surface: smallest gap kept (inside corners the disc cannot reach make "
         "slivers of up to ~2 cm3)")

@@ -57,6 +57,15 @@ class SkippedCluster:
                 "center_xyz": None if self.center_xyz is None else [_num(v) for v in self.center_xyz]}
 
 
+def _opening_area_cm2(gap: Gap, plane: list[int]) -> float:
+    """Area of a gap's opening outline in the plane (shoelace; cm2)."""
+    o = np.asarray(gap.opening, np.float64)
+    if o.ndim != 2 or len(o) < 3:
+        return 0.0
+    x, y = o[:, plane[0]], o[:, plane[1]]
+    return float(0.5 * abs(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1)))) * 1e4
+
+
 def _num(v: float | None) -> float | None:
     return None if v is None or not np.isfinite(v) else float(v)
 
@@ -171,17 +180,21 @@ class GapDetector:
 
         With ``surface="auto"`` (the default) the thesis' plane surface is tried first; when it
         finds a "gap" above the volume filter (the whole interior of a multi-level device below
-        its rim), the gaps are measured again against the local surface
+        its rim) or one whose opening is wider than ``level_area_cm2`` (a platter below the rim),
+        the gaps are measured again against the local surface
         (:class:`~reclaim.gaps.surface.LocalSurface`). (Also trying it when the plane finds
         nothing put gaps in the wrong places on drives that fill the image.)
         """
         mode = self.config.surface
         res = self._detect(cloud, local=mode == "local")
         too_big = any(s.volume_cm3 is not None and s.volume_cm3 > self.config.max_volume_cm3 for s in res.skipped)
-        if mode == "auto" and too_big:
+        plane_ab = list(axis_spec(self.config.depth_axis).plane)
+        wide = [g for g in res.gaps if _opening_area_cm2(g, plane_ab) > self.config.level_area_cm2]
+        if mode == "auto" and (too_big or wide):
             local = self._detect(cloud, local=True)
-            note = (f"multi-level device: the plane surface made its interior one gap above "
-                    f"{self.config.max_volume_cm3:g} cm3; gaps measured against the local surface")
+            why = (f"made its interior one gap above {self.config.max_volume_cm3:g} cm3" if too_big else
+                   f"made a lower level one gap wider than {self.config.level_area_cm2:g} cm2")
+            note = f"multi-level device: the plane surface {why}; gaps measured against the local surface"
             return dataclasses.replace(local, warnings=(*local.warnings, note), surface_mode="local")
         return dataclasses.replace(res, surface_mode="local" if mode == "local" else "plane")
 
@@ -275,7 +288,8 @@ class GapDetector:
             from .surface import LocalSurface
 
             plane = LocalSurface.fit(W[keep_w, :2], W[keep_w, 2], cell=cfg.voxel_size_m or cfg.grid_cell_m,
-                                     radius_m=cfg.local_surface_radius_m, noise=plane.noise)
+                                     radius_m=cfg.local_surface_radius_m, noise=plane.noise,
+                                     median_cells=cfg.local_surface_median_cells)
         dW = W[:, 2] - plane.tilt(W[:, 0], W[:, 1])
         dP = L[:, 2] - plane.tilt(L[:, 0], L[:, 1])
         diag["tilt_deg"] = plane.tilt_deg

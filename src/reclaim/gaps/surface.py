@@ -44,8 +44,13 @@ class LocalSurface:
 
     @classmethod
     def fit(cls, ab: np.ndarray, depth: np.ndarray, *, cell: float = 0.001, radius_m: float = 0.008,
-            noise: float = 0.0) -> LocalSurface:
-        """The closing of the top envelope of points (``ab`` (N, 2) m, ``depth`` (N,) m)."""
+            noise: float = 0.0, median_cells: int = 1) -> LocalSurface:
+        """The closing of the top envelope of points (``ab`` (N, 2) m, ``depth`` (N,) m).
+
+        ``median_cells``: side of a median filter over the envelope's cells before the closing
+        (1 = none); noisy depth (speckle on specular surfaces) otherwise lifts the envelope to its
+        highest outliers and the whole noisy surface comes out as a shallow gap.
+        """
         ab = np.asarray(ab, np.float64)
         depth = np.asarray(depth, np.float64)
         lo = ab.min(axis=0) - 2 * cell
@@ -57,6 +62,8 @@ class LocalSurface:
         if not seen.all():  # unobserved cells take the nearest observed top
             _, (iy, ix) = ndimage.distance_transform_edt(~seen, return_indices=True)
             top = top[iy, ix]
+        if median_cells > 1:  # speckle (a mirror platter's depth) must not lift the envelope
+            top = ndimage.median_filter(top, size=int(median_cells), mode="nearest")
         r = max(1, int(round(radius_m / cell)))
         yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
         disc = (xx * xx + yy * yy) <= r * r
