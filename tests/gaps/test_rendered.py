@@ -31,3 +31,33 @@ def test_local_surface_finds_the_rendered_cavities():
     assert total >= 8
     assert found >= 0.4 * total
     assert np.median(vol_ratio) < 2.5  # volumes as the cloud sees them
+
+
+def test_local_envelope_ignores_speckle():
+    """Depth speckle on a flat part (a mirror platter) must not lift the local surface above it."""
+    from reclaim.gaps.surface import LocalSurface
+
+    rng = np.random.default_rng(int(np.random.SeedSequence().entropy % 2**32))
+    a, b = np.meshgrid(np.arange(0, 0.08, 0.0005), np.arange(0, 0.06, 0.0005))
+    ab = np.column_stack([a.ravel(), b.ravel()])
+    depth = np.full(len(ab), 0.50) + rng.normal(0, 0.0002, len(ab))
+    spikes = rng.random(len(ab)) < 0.03  # 3 % of the points read 4 mm too near
+    depth[spikes] -= 0.004
+    raw = LocalSurface.fit(ab, depth, cell=0.001, median_cells=1)
+    med = LocalSurface.fit(ab, depth, cell=0.001, median_cells=5)
+    inner = (slice(10, -10), slice(10, -10))
+    assert np.median(0.50 - raw.grid[inner]) > 0.003  # lifted to the spikes: the plate would be a gap
+    assert np.abs(0.50 - med.grid[inner]).max() < 0.0015
+
+
+def test_platter_below_the_rim_is_not_a_gap():
+    """Regression: on this drive the rim plane made the platter, 5 mm below the rim, an 18.9 cm3 "gap"
+    (under the volume filter, so auto kept the plane); the level rule switches to the local surface."""
+    from reclaim.eval.predicates import match_entities
+
+    obs, truth = render_scene(np.random.default_rng([880000, 14]), "hdd", size=(1382, 986), stage="lid_off")
+    res = GapDetector().detect(obs)
+    assert res.surface_mode == "local" and any("wider than" in w for w in res.warnings)
+    pred = truth.replace(components=[], screws=[], wires=[], gaps=list(res.gaps))
+    m = match_entities(pred, truth.replace(components=[], screws=[], wires=[]))
+    assert len(m.gaps) == len(res.gaps)  # every gap found lies in a truth gap
