@@ -102,3 +102,50 @@ def test_bad_history_file(tmp_path):
     p.write_text('{"schema": "other"}')
     with pytest.raises(InputError, match="reclaim.session/1"):
         Bookkeeper(path=p)
+
+
+def _gap(gid, x0, y0, w, h, volume):
+    from reclaim.scene import Gap
+
+    opening = np.array([[x0, y0, 0.7], [x0 + w, y0, 0.7], [x0 + w, y0 + h, 0.7], [x0, y0 + h, 0.7]])
+    return Gap(id=gid, label="gap", center_xyz=np.array([x0 + w / 2, y0 + h / 2, 0.71]), volume_cm3=volume,
+               opening=opening)
+
+
+def test_gap_outline_changes_and_faint_gaps_are_not_changes():
+    base, _, _ = drive_scene(78)
+    base = base.replace(wires=[])
+    prev = base.replace(gaps=[_gap("gap_0", 0.00, 0.00, 0.040, 0.010, 12.0),   # a long slot
+                              _gap("gap_1", 0.00, 0.03, 0.010, 0.010, 2.6)])  # just over the cut-off
+    # the next look finds only the slot's left half (its centre 10 mm away) and misses the faint gap
+    cur = prev.replace(gaps=[_gap("g", 0.00, 0.00, 0.020, 0.010, 6.0)])
+    out = compare_scenes(prev, cur)
+    assert kinds(out) == [("unchanged", "")]
+    assert [g.id for g in out.gaps] == ["gap_0"]
+    # a real new cavity elsewhere, big enough, is registered; so is the slot gone
+    cur2 = prev.replace(gaps=[_gap("g", 0.05, 0.05, 0.02, 0.02, 9.0)])
+    out2 = compare_scenes(prev, cur2)
+    assert ("added", "gap_2") in kinds(out2) and ("removed", "gap_0") in kinds(out2)
+    assert ("removed", "gap_1") not in kinds(out2)
+    # with the hysteresis off the faint gap's loss is a change again
+    out3 = compare_scenes(prev, cur, config=BookkeepingConfig(gap_change_min_cm3=0.0))
+    assert kinds(out3) == [("removed", "gap_1")]
+
+
+def test_wire_found_shorter_is_the_same_wire():
+    from reclaim.scene import Wire
+
+    base, _, _ = drive_scene(79)
+    H, W = base.image_size[1], base.image_size[0]
+    full = np.zeros((H, W), bool)
+    full[100:108, 50:450] = True
+    part = np.zeros((H, W), bool)
+    part[100:108, 50:250] = True  # the next look sees only its left half: centre 100 px away
+    w0 = Wire(id="wire_0", label="wire", mask=full, polylines=[np.array([[50.0, 104.0], [449.0, 104.0]])])
+    w1 = Wire(id="w", label="wire", mask=part, polylines=[np.array([[50.0, 104.0], [249.0, 104.0]])])
+    prev = base.replace(wires=[w0], gaps=[])
+    out = compare_scenes(prev, prev.replace(wires=[w1]))
+    assert kinds(out) == [("unchanged", "")] and out.wires[0].id == "wire_0"
+    elsewhere = np.roll(full, 300, axis=0)  # the same shape 300 px lower: another wire
+    w2 = Wire(id="w", label="wire", mask=elsewhere, polylines=[np.array([[50.0, 404.0], [449.0, 404.0]])])
+    assert ("added", "wire_1") in kinds(compare_scenes(prev, prev.replace(wires=[w2])))

@@ -2,11 +2,14 @@
 
 Each report is compared with the previous one of the same session when it was taken within
 ``window_s`` seconds; otherwise it starts a new *primary frame*. Entities are matched between the
-two looks per list (components by label and mask IoU or centre distance, screws, wires and gaps by
+two looks per list (components by label and mask IoU or centre distance, gaps by the overlap of
+their openings, wires by the overlap of their masks, or either by centre distance, screws by
 centre distance; Hungarian assignment), matched entities keep their previous id (ids are stable
 across frames), and the report gets its ``changes``:
 
-* ``added`` / ``removed``: an entity without a partner in the other look;
+* ``added`` / ``removed``: an entity without a partner in the other look (gaps under
+  ``gap_change_min_cm3`` excepted: a cavity near the detector's volume cut-off comes and goes
+  between two looks at an unchanged device);
 * ``moved``: a matched entity whose centre moved more than ``move_margin_m`` (world frame, when
   both looks have world coordinates) or ``move_margin_px`` (image);
 * ``unchanged``: nothing was added, removed or moved;
@@ -67,6 +70,31 @@ def _iou(a: np.ndarray | None, b: np.ndarray | None) -> tuple[float, float]:
     return (float(inter / union) if union else 0.0), (float(inter / small) if small else 0.0)
 
 
+def _opening_overlap(a: Entity, b: Entity, cell: float = 0.001) -> float:
+    """Overlap coefficient of two gaps' openings in the cloud's x-y plane (0 when unknown).
+
+    A cavity's outline, and so its centre, changes between looks (two pieces of it found as one,
+    its rim cut differently); whether it is the same cavity is whether the openings overlap.
+    """
+    import cv2
+
+    oa, ob = getattr(a, "opening", None), getattr(b, "opening", None)
+    if oa is None or ob is None or len(oa) < 3 or len(ob) < 3:
+        return 0.0
+    pa, pb = np.asarray(oa, float)[:, :2], np.asarray(ob, float)[:, :2]
+    lo = np.minimum(pa.min(axis=0), pb.min(axis=0))
+    hi = np.maximum(pa.max(axis=0), pb.max(axis=0))
+    if np.any((hi - lo) / cell > 4000):  # far apart: they cannot overlap usefully
+        return 0.0
+    shape = (int((hi[1] - lo[1]) / cell) + 2, int((hi[0] - lo[0]) / cell) + 2)
+    masks = []
+    for poly in (pa, pb):
+        m = np.zeros(shape, np.uint8)
+        cv2.fillPoly(m, [np.round((poly - lo) / cell).astype(np.int32)], 1)
+        masks.append(m.astype(bool))
+    return _iou(masks[0], masks[1])[1]
+
+
 def _match(prev: Entities, cur: Entities, cfg: BookkeepingConfig,
            prior_px: dict[int, np.ndarray] | None = None) -> list[tuple[int, int, dict[str, float]]]:
     """Pairs (i_prev, i_cur, measurements) of the same entity in two looks.
@@ -106,13 +134,20 @@ def _match(prev: Entities, cur: Entities, cfg: BookkeepingConfig,
                     info[(i, j)]["distance_m"] = float(np.linalg.norm(np.subtract(wa, wb)[:2]))
                 continue
             iou, ov = _iou(getattr(a, "mask", None), getattr(b, "mask", None)) if a.kind == "component" else (0.0, 0.0)
+            if a.kind == "gap":
+                ov = _opening_overlap(a, b)
+            elif a.kind == "wire":
+                ov = _iou(getattr(a, "mask", None), getattr(b, "mask", None))[1]
             near_m = d_m is not None and d_m <= cfg.max_match_m
             # a part half covered in one look (the bay under its lid) lies inside its other view
-            if iou < cfg.match_iou and ov < 0.9 and not (d_px <= cfg.max_match_px or near_m):
+            if a.kind in ("gap", "wire") and ov >= cfg.same_overlap:
+                pass  # the same cavity or wire, however its outline (and so its centre) changed
+            elif iou < cfg.match_iou and ov < 0.9 and not (d_px <= cfg.max_match_px or near_m):
                 continue
             dist = d_px / max(cfg.max_match_px, 1e-9) if np.isfinite(d_px) else d_m / max(cfg.max_match_m, 1e-9)
             cost[i, j] = (1.0 - max(iou, ov)) + min(dist, 2.0)
-            info[(i, j)] = {"distance_px": d_px, "iou": iou, **({"distance_m": d_m} if d_m is not None else {})}
+            info[(i, j)] = {"distance_px": d_px, "iou": iou, **({"distance_m": d_m} if d_m is not None else {}),
+                            **({"overlap": ov} if a.kind in ("gap", "wire") else {})}
     rows, cols = linear_sum_assignment(cost)
     return [(int(i), int(j), info[(i, j)]) for i, j in zip(rows, cols, strict=True) if cost[i, j] < big]
 
@@ -216,6 +251,11 @@ def _m_per_px(scene: Scene) -> float | None:
     return float(np.median(ratios)) if ratios else None
 
 
+def _faint(e: Entity, cfg: BookkeepingConfig) -> bool:
+    """A gap too small for its coming or going to be told from the detector's noise."""
+    return e.kind == "gap" and float(getattr(e, "volume_cm3", 0.0) or 0.0) < cfg.gap_change_min_cm3
+
+
 def _fresh_id(label: str, kind: str, used: set[str], counters: dict[str, int]) -> str:
     base = (label or kind).replace(" ", "_")
     k = counters.get(base, 0)
@@ -286,9 +326,13 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
                     moved = pe.id in part_shift
                 elif "host_shift_px" in meas:  # a screw that went with its part
                     moved = True
+                elif name == "gaps":  # a cavity whose opening still lies over its old one has not moved
+                    moved = meas.get("overlap", 0.0) < cfg.same_overlap and \
+                        meas.get("distance_m", 0.0) > cfg.gap_move_margin_m
+                elif name == "wires" and meas.get("overlap", 0.0) >= cfg.same_overlap:
+                    moved = False  # found longer or shorter, not moved
                 elif "distance_m" in meas:
-                    margin = cfg.gap_move_margin_m if name == "gaps" else cfg.move_margin_m
-                    moved = meas["distance_m"] > margin
+                    moved = meas["distance_m"] > cfg.move_margin_m
                 else:
                     moved = meas["distance_px"] > cfg.move_margin_px
                 if moved:
@@ -299,7 +343,7 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
                 keep_own = prev is None and e.id and e.id not in idmap.values()
                 new_id = e.id if keep_own else _fresh_id(e.label, e.kind, used, counters)
                 used.add(new_id)
-                if prev is not None:
+                if prev is not None and not _faint(e, cfg):
                     changes.append(Change(id="", change="added", entity=new_id, label=e.label))
             if e.id:
                 idmap[e.id] = new_id
@@ -307,7 +351,7 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
         if prev is not None:
             matched_prev = {i for i, _, _ in pairs}
             for i, pe in enumerate(prev_list):
-                if i not in matched_prev:
+                if i not in matched_prev and not _faint(pe, cfg):
                     changes.append(Change(id="", change="removed", previous=pe.id, entity=pe.id, label=pe.label))
         new_lists[name] = Entities(out)
     if prev is not None and not changes:

@@ -290,6 +290,8 @@ class BookkeepingConfig(BlockConfig):
     max_match_px: float = Field(80.0, ge=0, description="entities further apart than this are never the same one (px)")
     max_match_m: float = Field(0.03, ge=0, description="the same in metres, for entities with 3-D centres only (gaps)")
     gap_move_margin_m: float = Field(0.01, ge=0, description="a gap moved if its centre shifted more (m; a cavity's outline, and so its centre, varies more between looks than a part's)")
+    same_overlap: float = Field(0.5, ge=0, le=1, description="two gaps whose openings, or two wires whose masks, overlap this much (share of the smaller) are the same one, not moved")
+    gap_change_min_cm3: float = Field(5.0, ge=0, description="gaps smaller than this are not reported added or removed (a cavity near the detector's 2 cm3 cut-off comes and goes between looks)")
     stay_share: float = Field(0.9, ge=0, le=1, description="a part has not moved when this share of its view, both ways, is where it was or under a part above it")
     screw_match_radii: float = Field(2.0, gt=0, description="screws further apart than this many head radii are two screws (after the shift of the part they fasten)")
 
