@@ -14,8 +14,8 @@ from reclaim.nn.weights import shipped  # noqa: E402
 from reclaim.synth.wires import render_wire_scene  # noqa: E402
 from reclaim.wires import WireSegmenter, working_scale  # noqa: E402
 
-#: the shipped weights score IoU 0.87 / 0.81 / 0.68 (mean 0.78) on these three scenes (measured
-#: 2026-12-14); the floors leave room for other CPUs' float results, not for a worse model
+#: the shipped weights (session 4) score IoU 0.85 / 0.85 / 0.70 (mean 0.80) on these three scenes (measured
+#: 2026-12-15); the floors leave room for other CPUs' float results, not for a worse model
 SHIPPED_MIN_MEAN_IOU = 0.70
 SHIPPED_MIN_IOU = 0.55
 
@@ -73,3 +73,27 @@ def test_shipped_model_on_fresh_scenes(seg):
     assert np.mean(ious) >= SHIPPED_MIN_MEAN_IOU, ious
     assert min(ious) >= SHIPPED_MIN_IOU, ious
     assert ents >= 3
+
+
+@pytest.mark.slow
+@needs_weights
+def test_shipped_model_on_fresh_full_size_scenes(seg):
+    """12 scenes at 1382 x 986 from a seed drawn now: mean IoU and SSIM, heat pipes left alone.
+
+    Measured on 24 held-out scenes (seed 1000): IoU 0.78 mean (0.49 min), SSIM 0.975, heat-pipe pixels
+    predicted wire 1.4 % pooled. The floors allow for a harder draw of 12 scenes, not a worse model.
+    """
+    from reclaim.eval.wires import synthetic_wire_scenes
+
+    seed = int(np.random.SeedSequence().entropy % 1_000_000) + 2_000_000
+    ious, ssims, hp_px, hp_fp = [], [], 0, 0.0
+    for _, rgb, wire, _, pipe, _ in synthetic_wire_scenes(12, seed=seed, size=(1382, 986)):
+        sc = mask_scores(seg.predict_mask(rgb), wire, distractor=pipe)
+        ious.append(sc["iou"])
+        ssims.append(sc["ssim"])
+        if pipe.any():
+            hp_px += int(pipe.sum())
+            hp_fp += sc["distractor_fp"] * int(pipe.sum())
+    assert np.mean(ious) >= 0.70, (seed, ious)
+    assert np.mean(ssims) >= 0.95, (seed, ssims)
+    assert hp_px == 0 or hp_fp / hp_px <= 0.05, seed
