@@ -32,3 +32,29 @@ def test_heatmap_training_smoke(tmp_path):
     hp = HeatmapProposer.load(tmp_path / "model.safetensors", threshold=0.0)
     c = hp.propose(np.zeros((300, 400, 3), np.uint8))
     assert c.center_xy.shape[1] == 2 and (c.radius > 0).all()
+
+
+def test_region_of_interest_gives_the_same_peaks_in_photo_pixels():
+    """The heatmap run on the device region only finds the screws it finds on the whole photo, in place."""
+    pytest.importorskip("torch")
+    from reclaim.errors import ModelError
+    from reclaim.screws.heatmap import HeatmapProposer
+    from reclaim.synth import render_scene
+
+    try:
+        hp = HeatmapProposer.load()
+    except ModelError:
+        pytest.skip("no shipped heatmap")
+    seed = int(np.random.SeedSequence().entropy % 100_000) + 3_100_000
+    obs, truth = render_scene(np.random.default_rng(seed), size=(1382, 986), cloud=False, stage="lid_off")
+    xy = np.array([s.center_xy for s in truth.screws])
+    lo, hi = xy.min(axis=0) - 40, xy.max(axis=0) + 40
+    roi = (float(max(lo[0], 0)), float(max(lo[1], 0)), float(min(hi[0], 1382)), float(min(hi[1], 986)))
+    mpp = float(truth.metadata["mm_per_px_table"])
+    full, part = hp.propose(obs.rgb, mm_per_px=mpp), hp.propose(obs.rgb, mm_per_px=mpp, roi_xyxy=roi)
+    inside = ((full.center_xy[:, 0] >= roi[0] + 20) & (full.center_xy[:, 0] < roi[2] - 20)
+              & (full.center_xy[:, 1] >= roi[1] + 20) & (full.center_xy[:, 1] < roi[3] - 20))
+    a = full.center_xy[inside & (full.score > 0.5)]
+    assert len(a) >= 3, seed
+    d = np.linalg.norm(a[:, None] - part.center_xy[None], axis=2).min(axis=1)
+    assert np.all(d < 2.0), (seed, d)

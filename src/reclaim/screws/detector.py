@@ -117,8 +117,8 @@ class ScrewDetector:
         hough = find_candidates(rgb, self.cfg, mm_per_px=mm_per_px, roi_xyxy=roi_xyxy) if src != "heatmap" else None
         if src == "hough":
             return hough
-        heat = self.heatmap.propose(rgb, mm_per_px=mm_per_px)
         roi = (hough.meta.get("roi_xyxy") if hough is not None else None) or roi_xyxy
+        heat = self.heatmap.propose(rgb, mm_per_px=mm_per_px, roi_xyxy=roi)
         if roi is not None and len(heat):
             x0, y0, x1, y1 = roi
             inside = ((heat.center_xy[:, 0] >= x0) & (heat.center_xy[:, 0] < x1)

@@ -117,15 +117,19 @@ class HeatmapProposer:
         thr = threshold if threshold is not None else float(card.get("threshold", 0.3))
         return cls(model=model, card=card, version=weights_hash(path), threshold=thr)
 
-    def heat(self, rgb: np.ndarray, *, mm_per_px: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
-        """(heat (h, w) probabilities, reg (3, h, w), working scale) for a photo."""
+    def heat(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
+             scale: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+        """(heat (h, w) probabilities, reg (3, h, w), working scale) for a photo.
+
+        ``scale``: the working scale to use (default: from ``mm_per_px``, else the image width).
+        """
         import cv2
 
         torch = require("torch", "ml")
         from ..nn.backbones import to_tensor
 
         H, W = rgb.shape[:2]
-        s = work_scale(W, mm_per_px)
+        s = float(scale) if scale is not None else work_scale(W, mm_per_px)
         w, h = max(32, round(W * s)), max(32, round(H * s))
         small = cv2.resize(np.ascontiguousarray(rgb[..., :3]), (w, h),
                            interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
@@ -138,11 +142,26 @@ class HeatmapProposer:
         heat = 1.0 / (1.0 + np.exp(-out[0, :hh, :ww]))
         return heat, out[1:, :hh, :ww], s
 
-    def propose(self, rgb: np.ndarray, *, mm_per_px: float | None = None, max_peaks: int = 200) -> Candidates:
-        """Peaks of the heatmap above the threshold (3 x 3 local maxima), strongest first."""
+    def propose(self, rgb: np.ndarray, *, mm_per_px: float | None = None, max_peaks: int = 200,
+                roi_xyxy: tuple[float, float, float, float] | None = None, margin_work_px: int = 32) -> Candidates:
+        """Peaks of the heatmap above the threshold (3 x 3 local maxima), strongest first.
+
+        With ``roi_xyxy`` (the device region) the network sees only that region grown by
+        ``margin_work_px`` working pixels, at the scale of the whole photo; the peaks come back in
+        the photo's pixels. (The network's cost grows with the area it sees.)
+        """
         import cv2
 
-        heat, reg, s = self.heat(rgb, mm_per_px=mm_per_px)
+        H, W = rgb.shape[:2]
+        s = work_scale(W, mm_per_px)
+        ox = oy = 0
+        if roi_xyxy is not None:
+            m = margin_work_px / s
+            x0, y0 = max(0, int(np.floor(roi_xyxy[0] - m))), max(0, int(np.floor(roi_xyxy[1] - m)))
+            x1, y1 = min(W, int(np.ceil(roi_xyxy[2] + m))), min(H, int(np.ceil(roi_xyxy[3] + m)))
+            if x1 - x0 >= 16 and y1 - y0 >= 16:
+                rgb, ox, oy = rgb[y0:y1, x0:x1], x0, y0
+        heat, reg, s = self.heat(rgb, scale=s)
         peak = (heat >= cv2.dilate(heat, np.ones((3, 3), np.uint8))) & (heat >= self.threshold)
         iv, iu = np.nonzero(peak)
         order = np.argsort(-heat[iv, iu], kind="stable")[:max_peaks]
@@ -152,5 +171,5 @@ class HeatmapProposer:
         r = np.exp(np.clip(reg[2, iv, iu], 0.0, 6.0))
         cx = ((u + 0.5) * STRIDE - 0.5 + 0.5) / s - 0.5
         cy = ((v + 0.5) * STRIDE - 0.5 + 0.5) / s - 0.5
-        return Candidates(np.stack([cx, cy], 1), r / s, heat[iv, iu], np.full(len(iv), "heatmap", dtype=object),
-                          {"work_scale": s})
+        return Candidates(np.stack([cx + ox, cy + oy], 1), r / s, heat[iv, iu],
+                          np.full(len(iv), "heatmap", dtype=object), {"work_scale": s, "offset_xy": (ox, oy)})
