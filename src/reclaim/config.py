@@ -150,6 +150,9 @@ class ScrewConfig(BlockConfig):
         None, ge=0, le=1, description="weighted-mean screw score above which a candidate is a screw; "
         "None = the threshold chosen on validation data (model card)")
     type_threshold: float = Field(0.0, ge=0, le=1, description="minimum head-type confidence to report a type")
+    type_views: int = Field(
+        1, ge=1, le=8, description="head type from this many views of each accepted screw's refined crop (quarter "
+        "turns, then mirrored), probabilities averaged; 1 = the crop as it is")
     refine_passes: int = Field(
         2, ge=1, le=4, description="classifier passes: later ones re-crop accepted screws on their refined circles")
     candidates: Literal["hough", "heatmap", "fused"] = Field(

@@ -76,3 +76,16 @@ def test_collect_writes_crops_and_index(tmp_path, capsys):
     assert len(rows) == len(crops) + 1 and crops
     assert rows[0].startswith("file,image,x,y,radius")
     assert main(["collect", str(tmp_path / "nothing.png"), "--out", str(out)]) == 2
+
+
+def test_type_views_keep_the_screws_and_give_probabilities(detector):
+    from reclaim.config import ScrewConfig
+
+    obs, truth = render_scene(np.random.default_rng(_fresh_seeds(1)[0]), "board", cloud=False)
+    mpp = float(truth.metadata["mm_per_px_table"])
+    one = detector.detect(obs.rgb, mm_per_px=mpp)
+    four = ScrewDetector(ScrewConfig(type_views=4), heatmap=detector.heatmap).detect(obs.rgb, mm_per_px=mpp)
+    # the views change the head types only: the same screws in the same places
+    assert len(one) == len(four) > 0
+    assert np.allclose([s.center_xy for s in one], [s.center_xy for s in four])
+    assert all(s.head_type is not None and 0.0 < s.type_score <= 1.0 for s in four if s.label == "screw")

@@ -169,6 +169,8 @@ class ScrewDetector:
             types[acc] = again.type_probs
             xy[acc] = xy[acc] + again.offset[:, :2] * rr[acc, None]
             rr[acc] = rr[acc] * np.exp(np.clip(again.offset[:, 2], -0.3, 0.3))
+        if self.cfg.type_views > 1 and len(acc):
+            types[acc] = self._type_views(rgb, xy[acc], rr[acc], mm_per_px, self.cfg.type_views)
         sel = acc
         keep = sel[nms_circles(xy[sel], rr[sel], score[sel])] if len(sel) else sel
         if keep_all:
@@ -185,6 +187,20 @@ class ScrewDetector:
                              bit=bit_for(name), radius_mm=float(rr[i] * mm_per_px) if mm_per_px else None))
         self.timings = {"candidates": t1 - t0, "classify": t2 - t1, "n_candidates": float(len(cands))}
         return Entities(out)
+
+    def _type_views(self, rgb: np.ndarray, xy: np.ndarray, rr: np.ndarray, mm_per_px: float | None,
+                    views: int) -> np.ndarray:
+        """Head-type probabilities averaged over ``views`` turned/mirrored copies of each crop (one batch)."""
+        sizes = {m.input_size for m in self.ensemble.members}
+        margin = self.ensemble.members[0].margin
+        base = {s: crop_candidates(rgb, xy, rr, size=s, margin=margin) for s in sizes}
+        n = len(xy)
+        tf = [(k % 4, k >= 4) for k in range(views)]
+        crops = {s: np.concatenate([np.rot90(c[:, :, ::-1] if flip else c, k, axes=(1, 2)) for k, flip in tf])
+                 for s, c in base.items()}
+        rmm = np.tile(rr * mm_per_px, views) if mm_per_px else None
+        p = self.ensemble.predict({s: np.ascontiguousarray(c) for s, c in crops.items()}, rmm)
+        return p.type_probs.reshape(views, n, -1).mean(axis=0)
 
     def run(self, obs: Observation) -> Entities:
         """The pipeline's call: detect in ``obs.rgb`` with the scale from its rig."""
