@@ -73,6 +73,11 @@ def test_demo_runs(tmp_path, capsys):
     summary = json.loads((tmp_path / "demo.json").read_text())
     assert summary["steps"]["scene model"]["status"] == "ok"
     assert all(s["status"] in ("ok", "skipped") for s in summary["steps"].values())
+    # the rendered drive: real screws counted apart from the screw-like artefacts beside them
+    truth = json.loads((tmp_path / "synth_truth.json").read_text())
+    syn = summary["steps"]["synthetic scene"]
+    assert syn["screws"] == sum(1 for s in truth["screws"] if s["label"] == "screw") >= 1
+    assert syn["screws"] + syn["artefacts"] == len(truth["screws"])
     # the rendered drive analysed with the shipped models
     a = summary["steps"]["analyze"]
     assert a["status"] == "ok" and a["components"] >= 3 and a["screws"] >= 1

@@ -79,9 +79,12 @@ def _synth(out: Path, seed: int) -> dict[str, Any]:
     write_image(out / "synth_truth_overlay.png", draw_overlay(obs.rgb, truth))
     atomic_write(out / "synth_truth.json", truth.to_json())
     _DEMO_CACHE["obs"], _DEMO_CACHE["truth"] = obs, truth
-    return {"text": f"rendered a 3.5in drive: {len(truth.components)} parts, {len(truth.screws)} screws, "
-            f"{len(truth.gaps)} gaps -> synth_rgb.png, synth_truth_overlay.png",
-            "components": len(truth.components), "screws": len(truth.screws)}
+    n_screws = sum(1 for s in truth.screws if s.label == "screw")
+    n_art = len(truth.screws) - n_screws
+    return {"text": f"rendered a 3.5in drive: {len(truth.components)} parts, {n_screws} screws "
+            f"(+{n_art} screw-like artefacts: empty holes, stickers, rivets), {len(truth.gaps)} gaps -> synth_rgb.png, "
+            "synth_truth_overlay.png",
+            "components": len(truth.components), "screws": n_screws, "artefacts": n_art}
 
 
 def _analyze(out: Path, seed: int) -> dict[str, Any]:
