@@ -133,11 +133,13 @@ def _match(prev: Entities, cur: Entities, cfg: BookkeepingConfig,
                 if d_m is not None:  # in the table plane (a screw's depth reading is noisy)
                     info[(i, j)]["distance_m"] = float(np.linalg.norm(np.subtract(wa, wb)[:2]))
                 continue
-            iou, ov = _iou(getattr(a, "mask", None), getattr(b, "mask", None)) if a.kind == "component" else (0.0, 0.0)
+            # parts: mask IoU and overlap; wires: mask overlap; gaps: overlap of the openings
             if a.kind == "gap":
-                ov = _opening_overlap(a, b)
-            elif a.kind == "wire":
-                ov = _iou(getattr(a, "mask", None), getattr(b, "mask", None))[1]
+                iou, ov = 0.0, _opening_overlap(a, b)
+            else:
+                iou, ov = _iou(getattr(a, "mask", None), getattr(b, "mask", None))
+                if a.kind != "component":
+                    iou = 0.0
             near_m = d_m is not None and d_m <= cfg.max_match_m
             # a part half covered in one look (the bay under its lid) lies inside its other view
             if a.kind in ("gap", "wire") and ov >= cfg.same_overlap:

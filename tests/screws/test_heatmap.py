@@ -57,4 +57,5 @@ def test_region_of_interest_gives_the_same_peaks_in_photo_pixels():
     a = full.center_xy[inside & (full.score > 0.5)]
     assert len(a) >= 3, seed
     d = np.linalg.norm(a[:, None] - part.center_xy[None], axis=2).min(axis=1)
-    assert np.all(d < 2.0), (seed, d)
+    cell = STRIDE / full.meta["work_scale"]  # one heatmap cell in photo pixels: the crop resamples the grid
+    assert np.all(d < cell), (seed, d, cell)

@@ -187,16 +187,18 @@ class GapDetector:
         """
         mode = self.config.surface
         res = self._detect(cloud, local=mode == "local")
+        if mode != "auto":
+            return dataclasses.replace(res, surface_mode=mode)
         too_big = any(s.volume_cm3 is not None and s.volume_cm3 > self.config.max_volume_cm3 for s in res.skipped)
         plane_ab = list(axis_spec(self.config.depth_axis).plane)
-        wide = [g for g in res.gaps if _opening_area_cm2(g, plane_ab) > self.config.level_area_cm2]
-        if mode == "auto" and (too_big or wide):
+        wide = any(_opening_area_cm2(g, plane_ab) > self.config.level_area_cm2 for g in res.gaps)
+        if too_big or wide:
             local = self._detect(cloud, local=True)
             why = (f"made its interior one gap above {self.config.max_volume_cm3:g} cm3" if too_big else
                    f"made a lower level one gap wider than {self.config.level_area_cm2:g} cm2")
             note = f"multi-level device: the plane surface {why}; gaps measured against the local surface"
             return dataclasses.replace(local, warnings=(*local.warnings, note), surface_mode="local")
-        return dataclasses.replace(res, surface_mode="local" if mode == "local" else "plane")
+        return dataclasses.replace(res, surface_mode="plane")
 
     def _detect(self, cloud: np.ndarray | Observation, *, local: bool) -> GapResult:
         cfg = self.config

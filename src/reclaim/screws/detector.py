@@ -126,13 +126,16 @@ class ScrewDetector:
             heat = heat[inside]
         return heat if hough is None else merge_candidates(hough, heat)
 
+    def _crops(self, rgb: np.ndarray, xy: np.ndarray, r: np.ndarray) -> dict[int, np.ndarray]:
+        """The circles' crops at every input size the ensemble's members take."""
+        margin = self.ensemble.members[0].margin
+        sizes = {m.input_size for m in self.ensemble.members}
+        return {s: crop_candidates(rgb, xy, r, size=s, margin=margin) for s in sizes}
+
     def score(self, rgb: np.ndarray, cands: Candidates, *, mm_per_px: float | None = None) -> Prediction:
         """One batched ensemble pass over the candidates' crops."""
-        sizes = {m.input_size for m in self.ensemble.members}
-        margin = self.ensemble.members[0].margin
-        crops = {s: crop_candidates(rgb, cands.center_xy, cands.radius, size=s, margin=margin) for s in sizes}
         rmm = cands.radius * mm_per_px if mm_per_px else None
-        return self.ensemble.predict(crops, rmm)
+        return self.ensemble.predict(self._crops(rgb, cands.center_xy, cands.radius), rmm)
 
     def detect(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
                roi_xyxy: tuple[float, float, float, float] | None = None, keep_all: bool = False) -> Entities:
@@ -191,13 +194,10 @@ class ScrewDetector:
     def _type_views(self, rgb: np.ndarray, xy: np.ndarray, rr: np.ndarray, mm_per_px: float | None,
                     views: int) -> np.ndarray:
         """Head-type probabilities averaged over ``views`` turned/mirrored copies of each crop (one batch)."""
-        sizes = {m.input_size for m in self.ensemble.members}
-        margin = self.ensemble.members[0].margin
-        base = {s: crop_candidates(rgb, xy, rr, size=s, margin=margin) for s in sizes}
         n = len(xy)
         tf = [(k % 4, k >= 4) for k in range(views)]
         crops = {s: np.concatenate([np.rot90(c[:, :, ::-1] if flip else c, k, axes=(1, 2)) for k, flip in tf])
-                 for s, c in base.items()}
+                 for s, c in self._crops(rgb, xy, rr).items()}
         rmm = np.tile(rr * mm_per_px, views) if mm_per_px else None
         p = self.ensemble.predict({s: np.ascontiguousarray(c) for s, c in crops.items()}, rmm)
         return p.type_probs.reshape(views, n, -1).mean(axis=0)
