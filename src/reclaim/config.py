@@ -153,6 +153,12 @@ class ScrewConfig(BlockConfig):
     type_views: int = Field(
         1, ge=1, le=8, description="head type from this many views of each accepted screw's refined crop (quarter "
         "turns, then mirrored), probabilities averaged; 1 = the crop as it is")
+    type_classifier: bool = Field(
+        True, description="with a known image scale, name the head type with the fixed-scale type classifier "
+        "(crops of the same size in mm around each accepted screw's refined centre); off, or without a scale, "
+        "the candidate classifier's type")
+    type_weights: str | None = Field(
+        None, description="fixed-scale head-type classifier weights; None = shipped (screw_types) when present")
     refine_passes: int = Field(
         2, ge=1, le=4, description="classifier passes: later ones re-crop accepted screws on their refined circles")
     candidates: Literal["hough", "heatmap", "fused"] = Field(

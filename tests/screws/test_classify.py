@@ -38,3 +38,71 @@ def test_threshold_sweep_picks_the_best_f1():
     # the thesis' range on its sum of weights 2.0 is 0.25..0.75 on the mean
     t2, _ = sweep_threshold(s, y, lo=0.25, hi=0.75)
     assert 0.25 <= t2 <= 0.75
+
+
+def test_fixed_scale_type_classifier_trains_from_earlier_weights_and_is_used_with_a_scale(tmp_path):
+    """`train_classifier(init=, window_mm=)` writes a fixed-scale card; the detector uses such a model
+    for the head type only when the image scale is known."""
+    pytest.importorskip("torch")
+    from reclaim.config import ScrewConfig
+    from reclaim.nn.weights import shipped
+    from reclaim.screws import ScrewDetector
+    from reclaim.screws.classify import ScrewClassifier
+    from reclaim.screws.dataset import render_type_dataset
+    from reclaim.screws.train import train_classifier
+    from reclaim.synth import render_scene
+
+    seed = int(np.random.SeedSequence().entropy % 10_000) + 70_000
+    data = render_type_dataset([seed], family="board", size=32, window_mm=6.4, image_size=(691, 493))
+    m = train_classifier(data, data, out=tmp_path / "t", size=32, epochs=1, frozen_epochs=0, batch=8,
+                         scale_dropout=0.0, init=shipped("screws"), window_mm=6.4, progress=False, threads=1)
+    assert 0.0 <= m["type_accuracy"] <= 1.0
+    typer = ScrewClassifier.load(tmp_path / "t" / "model.safetensors")
+    assert typer.window_mm == 6.4 and typer.input_size == 32
+    assert "screws.safetensors" in typer.card["training"]["initialisation"]
+
+    # a model whose type head always says PH1 shows where the detector takes its types from
+    class _PH1:
+        window_mm, input_size, version, path = 6.4, 32, "ph1", "ph1"
+
+        def crops(self, rgb, xy, r, mm_per_px=None):
+            assert mm_per_px, "the fixed-scale model is only used with a scale"
+            return typer.crops(rgb, xy, r, mm_per_px)
+
+        def predict(self, crops, radius_mm=None):
+            p = np.zeros((len(crops), 13))
+            p[:, 11] = 1.0  # PH1
+            return Prediction(p, np.zeros((len(crops), 3)))
+
+    obs, truth = render_scene(np.random.default_rng(seed), "board", size=(1382, 986), cloud=False)
+    det = ScrewDetector(ScrewConfig(candidates="hough"), typer=_PH1())
+    with_scale = det.detect(obs.rgb, mm_per_px=truth.metadata["mm_per_px_table"])
+    assert len(with_scale) and set(with_scale.head_type) == {"PH1"}
+    without = det.detect(obs.rgb)
+    assert len(without) and len(set(without.head_type)) > 1
+    with pytest.raises(ModelError, match="window_mm"):
+        ScrewDetector(ScrewConfig(candidates="hough"), typer=ScrewClassifier.load(None))
+
+
+def test_cli_trains_the_type_classifier_and_collects_fixed_scale_crops(tmp_path):
+    pytest.importorskip("torch")
+    from reclaim.cli import main
+    from reclaim.io.images import read_image, write_image
+    from reclaim.screws.classify import ScrewClassifier
+    from reclaim.synth import render_scene
+
+    out = tmp_path / "types"
+    assert main(["train", "screws", "--types", "--boards", "2", "--size", "32", "--epochs", "1",
+                 "--frozen-epochs", "0", "--batch", "8", "--seed", "7", "--threads", "1", "--out", str(out)]) == 0
+    clf = ScrewClassifier.load(out / "model.safetensors")
+    assert clf.window_mm == 6.4 and clf.card["name"] == "screw_types"
+
+    obs, truth = render_scene(np.random.default_rng(3), "board", size=(691, 493), cloud=False)
+    write_image(tmp_path / "b.png", obs.rgb)
+    mpp = truth.metadata["mm_per_px_table"]
+    assert main(["collect", str(tmp_path / "b.png"), "--out", str(tmp_path / "c"), "--size", "32",
+                 "--mm-per-px", str(mpp), "--window-mm", "6.4"]) == 0
+    crops = sorted((tmp_path / "c" / "unlabelled").glob("*.png"))
+    assert crops and read_image(crops[0]).shape[:2] == (32, 32)
+    # a fixed window needs the scale
+    assert main(["collect", str(tmp_path / "b.png"), "--out", str(tmp_path / "d"), "--window-mm", "6.4"]) != 0

@@ -66,6 +66,21 @@ def test_rendered_crops_are_labelled_from_the_truth():
     assert np.isfinite(d.radius_mm).all() and (d.radius_mm > 0.5).all()
 
 
+def test_type_crops_are_every_true_screw_at_a_fixed_scale():
+    from reclaim.screws.dataset import render_type_dataset
+    from reclaim.synth import render_scene
+
+    seed = int(np.random.SeedSequence().entropy % 10_000) + 80_000
+    d = render_type_dataset([seed], family="board", size=32, window_mm=6.4, image_size=(691, 493), copies=2)
+    _, truth = render_scene(np.random.default_rng(seed), "board", size=(691, 493), cloud=False)
+    n = sum(1 for s in truth.screws if s.label == "screw")
+    assert len(d) == 2 * n and d.images.shape[1:] == (32, 32, 3)
+    assert (d.labels >= 1).all() and np.isnan(d.offset).all()
+    true_mm = np.repeat([s.radius_mm for s in truth.screws if s.label == "screw"], 2)
+    ratio = d.radius_mm / true_mm
+    assert 0.85 < np.median(ratio) < 1.15 and ratio.std() > 0.005  # perturbed like refined circles
+
+
 def test_unscrewed_drives_give_hole_artefact_crops(tmp_path):
     """Drives rendered with screws taken out: the empty holes where they were are artefact crops."""
     import csv

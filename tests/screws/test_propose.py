@@ -7,6 +7,7 @@ from reclaim.screws.propose import (
     Candidates,
     circle_iou,
     crop_candidates,
+    crop_fixed_scale,
     device_roi,
     find_candidates,
     merge_candidates,
@@ -103,3 +104,24 @@ def test_circle_iou_and_merge():
     m = merge_candidates(a, b)
     assert len(m) == 3 and list(m.source) == ["hough", "hough", "heatmap"]
     assert len(a[a.radius > 6]) == 1 and a.xyxy.shape == (2, 4)
+
+
+@pytest.mark.parametrize("mm_per_px", [0.19, 0.11, 0.05])
+def test_fixed_scale_crops_show_a_head_at_its_size_in_mm(mm_per_px):
+    """A 2 mm radius disc fills the same share of a 6.4 mm window at any image scale."""
+    rng = np.random.default_rng()
+    H = W = int(40 / mm_per_px)
+    cx, cy = rng.uniform(0.4, 0.6, 2) * W
+    r = 2.0 / mm_per_px
+    yy, xx = np.mgrid[:H, :W]  # pixel j covers [j - .5, j + .5]: a disc with linear edge coverage
+    img = (40 + 180 * np.clip(r - np.hypot(xx - cx, yy - cy) + 0.5, 0, 1)).round().astype(np.uint8)
+    crop = crop_fixed_scale(np.repeat(img[..., None], 3, axis=2), np.array([[cx, cy]]), mm_per_px,
+                            window_mm=6.4, size=64)
+    assert crop.shape == (1, 64, 64, 3)
+    area = float((crop[0, :, :, 0].astype(float) - 40).clip(0).sum() / 180)  # disc pixels, edges fractional
+    expect = np.pi * (2.0 / 0.1) ** 2  # 0.1 mm per crop pixel
+    assert abs(area - expect) / expect < 0.04
+    ys, xs = np.nonzero(crop[0, :, :, 0] > 130)
+    assert abs(xs.mean() - 31.5) < 0.6 and abs(ys.mean() - 31.5) < 0.6
+    with pytest.raises(ValueError, match="scale"):
+        crop_fixed_scale(img, np.array([[cx, cy]]), None, window_mm=6.4, size=64)

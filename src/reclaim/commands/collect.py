@@ -22,6 +22,9 @@ def collect(
     size: Annotated[int, typer.Option(help="crop size (px)")] = 64,
     margin: Annotated[float, typer.Option(help="margin around the circle, fraction of its radius")] = 0.4,
     mm_per_px: Annotated[float | None, typer.Option("--mm-per-px", help="image scale (for the index)")] = None,
+    window_mm: Annotated[float | None, typer.Option(
+        "--window-mm", help="crop a fixed window this many mm wide around each centre (the head-type "
+                            "classifier's input, `reclaim train screws --types`; needs --mm-per-px)")] = None,
     presort: Annotated[bool, typer.Option(help="sort crops into class folders by the shipped classifier")] = False,
     config: Annotated[Path | None, typer.Option("--config", help="YAML configuration")] = None,
     overrides: Annotated[list[str] | None, typer.Option("--set", help="screws.key=value (repeatable)")] = None,
@@ -33,9 +36,11 @@ def collect(
     from ..io._atomic import atomic_path
     from ..io.images import read_image, write_image
     from ..screws.dataset import CLASSES, INDEX_FIELDS
-    from ..screws.propose import crop_candidates, find_candidates
+    from ..screws.propose import crop_candidates, crop_fixed_scale, find_candidates
 
     cfg = load_config(config, overrides or None).screws
+    if window_mm is not None and not mm_per_px:
+        raise InputError("collect: --window-mm needs the image scale (--mm-per-px)")
     files: list[Path] = []
     for p in images:
         if p.is_dir():
@@ -63,10 +68,11 @@ def collect(
     for path in files:
         rgb = read_image(path)
         c = find_candidates(rgb, cfg, mm_per_px=mm_per_px)
-        crops = crop_candidates(rgb, c.center_xy, c.radius, size=size, margin=margin)
+        crops = (crop_fixed_scale(rgb, c.center_xy, mm_per_px, window_mm=window_mm, size=size) if window_mm
+                 else crop_candidates(rgb, c.center_xy, c.radius, size=size, margin=margin))
         folders = ["unlabelled"] * len(c)
         if clf is not None and len(c):
-            small = crops if clf.input_size == size else crop_candidates(rgb, c.center_xy, c.radius,
+            small = crops if clf.input_size == size and not window_mm else crop_candidates(rgb, c.center_xy, c.radius,
                                                                          size=clf.input_size, margin=clf.margin)
             pred = clf.predict(small, c.radius * mm_per_px if mm_per_px else None)
             thr = float(clf.card.get("threshold", 0.5))

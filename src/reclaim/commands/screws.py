@@ -145,26 +145,41 @@ def train(
     frozen_epochs: Annotated[int, typer.Option(help="epochs with the backbone frozen")] = 1,
     batch: Annotated[int, typer.Option(help="batch size")] = 64,
     lr: Annotated[float, typer.Option(help="base learning rate (Adam)")] = 3e-4,
-    size: Annotated[int, typer.Option(help="input size (px)")] = 48,
+    size: Annotated[int | None, typer.Option(help="input size (px); default 48, or 64 with --types")] = None,
+    types: Annotated[bool, typer.Option(
+        "--types", help="train the fixed-scale head-type classifier instead: crops WINDOW_MM wide around the "
+                        "true screws (DATA's crops must be made that way: `reclaim collect --window-mm`)")] = False,
+    window_mm: Annotated[float, typer.Option(help="with --types: the crop's side on the device (mm)")] = 6.4,
+    init: Annotated[Path | None, typer.Option(help="start from these weights instead of ImageNet")] = None,
     threads: Annotated[int | None, typer.Option(help="torch threads")] = None,
     resume: Annotated[bool, typer.Option(help="resume from OUT/last.ckpt")] = True,
 ) -> None:
-    """Train the screw classifier (screw/artefact + 12 head types) with the thesis' recipe."""
+    """Train the screw classifier (screw/artefact + 12 head types) with the thesis' recipe, or with
+    --types the fixed-scale head-type classifier.
+    """
     import numpy as np
 
     from ..errors import InputError
-    from ..screws.dataset import CropSet, read_crop_folder, render_crop_dataset
+    from ..screws.dataset import CropSet, read_crop_folder, render_crop_dataset, render_type_dataset
     from ..screws.train import train_classifier
 
+    size = size or (64 if types else 48)
     parts = []
     if data is not None:
         parts.append(read_crop_folder(data, size=size))
-    if synthetic:
-        parts.append(render_crop_dataset(range(seed * 100_000, seed * 100_000 + synthetic), size=size,
-                                         progress=True))
-    if boards:
-        parts.append(render_crop_dataset(range(seed * 100_000 + 50_000, seed * 100_000 + 50_000 + boards),
-                                         size=size, family="board", jitter=1, progress=True))
+    drive_seeds = range(seed * 100_000, seed * 100_000 + synthetic)
+    board_seeds = range(seed * 100_000 + 50_000, seed * 100_000 + 50_000 + boards)
+    if types:
+        if synthetic:
+            parts.append(render_type_dataset(drive_seeds, size=size, window_mm=window_mm, copies=2, progress=True))
+        if boards:
+            parts.append(render_type_dataset(board_seeds, family="board", size=size, window_mm=window_mm,
+                                             progress=True))
+    else:
+        if synthetic:
+            parts.append(render_crop_dataset(drive_seeds, size=size, progress=True))
+        if boards:
+            parts.append(render_crop_dataset(board_seeds, size=size, family="board", jitter=1, progress=True))
     if not parts:
         raise InputError("train screws: give a DATA folder, --synthetic N or --boards N")
     allset = CropSet.concat(parts)
@@ -175,7 +190,9 @@ def train(
         k = max(1, int(0.15 * len(idx)))
         tr, va = allset[idx[k:]], allset[idx[:k]]
     m = train_classifier(tr, va, out=out, size=size, epochs=epochs, frozen_epochs=frozen_epochs, batch=batch,
-                         lr=lr, seed=seed, threads=threads, resume=resume)
+                         lr=lr, seed=seed, threads=threads, resume=resume, init=init,
+                         window_mm=window_mm if types else None, scale_dropout=0.0 if types else 0.15,
+                         card_extra={"name": "screw_types"} if types else None)
     typer.echo(f"validation: accuracy {m['accuracy']:.3f}, detector F1 {m['detector_f1']:.3f} at threshold "
                f"{m['threshold']:.2f}, type accuracy {m['type_accuracy']:.3f}, min class accuracy "
                f"{m['min_class_accuracy']:.3f}, macro F1 {m['macro_f1']:.3f}")

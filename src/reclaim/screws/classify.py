@@ -102,11 +102,13 @@ class ScrewClassifier:
     version: str = ""
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> ScrewClassifier:
-        """Load weights (None: the shipped ``screws`` model)."""
+    def load(cls, path: str | Path | None = None, *, name: str = "screws") -> ScrewClassifier:
+        """Load weights (None: the shipped model ``name``: ``screws``, or ``screw_types`` for the
+        fixed-scale head-type classifier).
+        """
         from ..nn.weights import load_weights, shipped, weights_hash
 
-        path = Path(path) if path is not None else shipped("screws")
+        path = Path(path) if path is not None else shipped(name)
         state, card = load_weights(path)
         if tuple(card.get("classes", CLASSES)) != CLASSES:
             raise ModelError(f"{path}: classes {card.get('classes')} differ from reclaim's {list(CLASSES)}")
@@ -125,6 +127,23 @@ class ScrewClassifier:
     @property
     def margin(self) -> float:
         return float(self.card.get("input", {}).get("margin", 0.4))
+
+    @property
+    def window_mm(self) -> float | None:
+        """The crop side in mm for a fixed-scale model (the head-type classifier), None for candidate crops."""
+        w = self.card.get("input", {}).get("window_mm")
+        return float(w) if w else None
+
+    def crops(self, rgb: np.ndarray, center_xy: np.ndarray, radius: np.ndarray,
+              mm_per_px: float | None = None) -> np.ndarray:
+        """The input crops of circles in ``rgb`` for this model: circle plus margin, or a fixed window in mm."""
+        from .propose import crop_candidates, crop_fixed_scale
+
+        if self.window_mm is not None:
+            if not mm_per_px:
+                raise ModelError(f"{self.path or 'screw classifier'}: a fixed-scale model needs the image scale")
+            return crop_fixed_scale(rgb, center_xy, mm_per_px, window_mm=self.window_mm, size=self.input_size)
+        return crop_candidates(rgb, center_xy, radius, size=self.input_size, margin=self.margin)
 
     def predict(self, crops: np.ndarray, radius_mm: np.ndarray | None = None, *, batch: int = 256) -> Prediction:
         """Class probabilities and circle offsets for (N, S, S, 3) uint8 crops (S = input size)."""

@@ -33,11 +33,11 @@ import numpy as np
 from ..config import ScrewConfig
 from ..errors import InputError
 from ..scene import Scene
-from .propose import Candidates, circle_iou, crop_candidates, find_candidates
+from .propose import Candidates, circle_iou, crop_candidates, crop_fixed_scale, find_candidates
 from .types import NAMES, head_type
 
 __all__ = ["CLASSES", "NOT_SCREW", "CropSet", "label_candidates", "read_crop_folder", "render_crop_dataset",
-           "INDEX_FIELDS"]
+           "render_type_dataset", "INDEX_FIELDS"]
 
 NOT_SCREW = "artefact"
 #: classifier outputs: index 0 is "not a screw", 1..12 the head types in :data:`reclaim.screws.types.NAMES`
@@ -264,6 +264,58 @@ def render_crop_dataset(seeds: Iterable[int], *, cfg: ScrewConfig | None = None,
     if out is not None:
         write_crop_folder(out, data, rows)
     return data
+
+
+def render_type_dataset(seeds: Iterable[int], *, family: str = "hdd", size: int = 64, window_mm: float = 6.4,
+                        image_size: tuple[int, int] = (1382, 986), copies: int = 1, centre_error: float = 0.03,
+                        radius_error: float = 0.05, progress: bool = False) -> CropSet:
+    """Fixed-scale crops of every true screw of rendered scenes, for the head-type classifier.
+
+    The type classifier looks at screws the detector already accepted and refined, so its crops are
+    centred on the true circle moved by the refined circles' errors (centre ``centre_error`` x r per
+    axis, radius ``radius_error`` in log; measured on held-out drives: 0.03 and 0.045), and span
+    ``window_mm`` at ``size`` px whatever the head's size (:func:`~reclaim.screws.propose.crop_fixed_scale`).
+    ``radius_mm`` is the perturbed radius; offsets are NaN (no regression to learn).
+
+    Args:
+        seeds: one rendered scene per seed.
+        family: ``"hdd"`` or ``"board"`` (every head type).
+        size: crop size (px).
+        window_mm: the crop's side on the device (mm).
+        image_size: render size (width, height): larger renders give sharper crops.
+        copies: perturbed crops per true screw.
+        centre_error: standard deviation of the centre error per axis, in radii.
+        radius_error: standard deviation of log(radius error).
+        progress: show a progress bar.
+    """
+    from ..synth import render_scene
+
+    parts: list[CropSet] = []
+    it = list(seeds)
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, desc=f"render type crops ({family})", dynamic_ncols=True)
+    for seed in it:
+        rng = np.random.default_rng(seed)
+        obs, truth = render_scene(rng, family, size=image_size, cloud=False)
+        mpp = float(truth.metadata["mm_per_px_table"])
+        screws = [s for s in truth.screws if s.label == "screw" and s.head_type]
+        if not screws:
+            continue
+        xy = np.repeat(np.array([s.center_xy for s in screws], float), copies, axis=0)
+        r = np.repeat(np.array([s.radius_px for s in screws], float), copies)
+        lab = np.repeat(np.array([1 + NAMES.index(head_type(s.head_type).name) for s in screws], np.int64), copies)
+        xy = xy + rng.normal(0, centre_error, xy.shape) * r[:, None]
+        r = r * np.exp(rng.normal(0, radius_error, r.shape))
+        crops = crop_fixed_scale(obs.rgb, xy, mpp, window_mm=window_mm, size=size)
+        names = np.array([f"{family}{seed}_{i:03d}.png" for i in range(len(lab))], dtype=object)
+        parts.append(CropSet(crops, lab, (r * mpp).astype(np.float32), np.full((len(lab), 3), np.nan, np.float32),
+                             names))
+    if not parts:
+        return CropSet(np.zeros((0, size, size, 3), np.uint8), np.zeros(0, np.int64), np.zeros(0, np.float32),
+                       np.zeros((0, 3), np.float32), np.zeros(0, dtype=object))
+    return CropSet.concat(parts)
 
 
 def _fmt(v: float) -> str:

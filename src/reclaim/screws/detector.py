@@ -77,10 +77,12 @@ class ScrewDetector:
             ``cfg.ensemble_weights``, or the shipped model).
         heatmap: an explicit :class:`~reclaim.screws.heatmap.HeatmapProposer` (default: the
             shipped centre heatmap when ``cfg.candidates`` is ``fused`` or ``heatmap``).
+        typer: an explicit fixed-scale head-type classifier (default: ``cfg.type_weights`` or the
+            shipped ``screw_types`` when ``cfg.type_classifier``); used when the scale is known.
     """
 
     def __init__(self, cfg: ScrewConfig | None = None, *, ensemble: Ensemble | None = None,
-                 heatmap: Any = None) -> None:
+                 heatmap: Any = None, typer: ScrewClassifier | None = None) -> None:
         self.cfg = cfg or ScrewConfig()
         if ensemble is None:
             paths = self.cfg.weights or [None]
@@ -100,11 +102,23 @@ class ScrewDetector:
                 if self.cfg.heatmap_weights is not None or self.cfg.candidates == "heatmap":
                     raise
                 self.heatmap = None  # no shipped heatmap in this install: Hough alone
+        self.typer = typer
+        if typer is None and self.cfg.type_classifier:
+            try:
+                self.typer = ScrewClassifier.load(self.cfg.type_weights, name="screw_types")
+            except ModelError:
+                if self.cfg.type_weights is not None:
+                    raise
+                self.typer = None  # no shipped type classifier in this install: the candidate classifier's types
+        if self.typer is not None and self.typer.window_mm is None:
+            raise ModelError(f"{self.typer.path}: not a fixed-scale head-type classifier (its card has no "
+                             "input.window_mm)")
         self.timings: dict[str, float] = {}
 
     @property
     def version(self) -> str:
-        return self.ensemble.version + (f"+heatmap:{self.heatmap.version}" if self.heatmap is not None else "")
+        return (self.ensemble.version + (f"+heatmap:{self.heatmap.version}" if self.heatmap is not None else "")
+                + (f"+types:{self.typer.version}" if self.typer is not None else ""))
 
     def candidates(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
                    roi_xyxy: tuple[float, float, float, float] | None = None) -> Candidates:
@@ -172,8 +186,9 @@ class ScrewDetector:
             types[acc] = again.type_probs
             xy[acc] = xy[acc] + again.offset[:, :2] * rr[acc, None]
             rr[acc] = rr[acc] * np.exp(np.clip(again.offset[:, 2], -0.3, 0.3))
-        if self.cfg.type_views > 1 and len(acc):
-            types[acc] = self._type_views(rgb, xy[acc], rr[acc], mm_per_px, self.cfg.type_views)
+        typer = self.typer if mm_per_px else None
+        if len(acc) and (typer is not None or self.cfg.type_views > 1):
+            types[acc] = self._head_types(rgb, xy[acc], rr[acc], mm_per_px, self.cfg.type_views, typer)
         sel = acc
         keep = sel[nms_circles(xy[sel], rr[sel], score[sel])] if len(sel) else sel
         if keep_all:
@@ -191,15 +206,25 @@ class ScrewDetector:
         self.timings = {"candidates": t1 - t0, "classify": t2 - t1, "n_candidates": float(len(cands))}
         return Entities(out)
 
-    def _type_views(self, rgb: np.ndarray, xy: np.ndarray, rr: np.ndarray, mm_per_px: float | None,
-                    views: int) -> np.ndarray:
-        """Head-type probabilities averaged over ``views`` turned/mirrored copies of each crop (one batch)."""
+    def _head_types(self, rgb: np.ndarray, xy: np.ndarray, rr: np.ndarray, mm_per_px: float | None,
+                    views: int, typer: ScrewClassifier | None) -> np.ndarray:
+        """Head-type probabilities of refined circles: by the fixed-scale ``typer`` (or the ensemble
+        when None), averaged over ``views`` turned/mirrored copies of each crop (one batch).
+        """
         n = len(xy)
         tf = [(k % 4, k >= 4) for k in range(views)]
-        crops = {s: np.concatenate([np.rot90(c[:, :, ::-1] if flip else c, k, axes=(1, 2)) for k, flip in tf])
-                 for s, c in self._crops(rgb, xy, rr).items()}
+
+        def turned(c: np.ndarray) -> np.ndarray:
+            if views == 1:
+                return c
+            return np.ascontiguousarray(np.concatenate([np.rot90(c[:, :, ::-1] if flip else c, k, axes=(1, 2))
+                                                        for k, flip in tf]))
+
         rmm = np.tile(rr * mm_per_px, views) if mm_per_px else None
-        p = self.ensemble.predict({s: np.ascontiguousarray(c) for s, c in crops.items()}, rmm)
+        if typer is not None:
+            p = typer.predict(turned(typer.crops(rgb, xy, rr, mm_per_px)), rmm)
+        else:
+            p = self.ensemble.predict({s: turned(c) for s, c in self._crops(rgb, xy, rr).items()}, rmm)
         return p.type_probs.reshape(views, n, -1).mean(axis=0)
 
     def run(self, obs: Observation) -> Entities:

@@ -25,8 +25,8 @@ import numpy as np
 from ..config import ScrewConfig
 from ..errors import ConfigError, ShapeError
 
-__all__ = ["Candidates", "find_candidates", "crop_candidates", "device_roi", "box_iou", "circle_iou",
-           "merge_candidates"]
+__all__ = ["Candidates", "find_candidates", "crop_candidates", "crop_fixed_scale", "device_roi", "box_iou",
+           "circle_iou", "merge_candidates"]
 
 
 @dataclass
@@ -210,6 +210,21 @@ def crop_candidates(rgb: np.ndarray, center_xy: np.ndarray, radius: np.ndarray, 
         M = np.array([[sc, 0.0, (half - cx) * sc - 0.5], [0.0, sc, (half - cy) * sc - 0.5]])
         out[i] = cv2.warpAffine(src, M, (size, size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
     return out
+
+
+def crop_fixed_scale(rgb: np.ndarray, center_xy: np.ndarray, mm_per_px: float, *, window_mm: float,
+                     size: int) -> np.ndarray:
+    """(N, size, size, 3) uint8 crops of ``window_mm`` x ``window_mm`` millimetres around each centre.
+
+    Every crop has the same scale (``window_mm / size`` mm per crop pixel) whatever the screw's
+    radius, so a recess's absolute size shows in the crop: a T8 and a T9 (2.31 and 2.50 mm point
+    to point) look the same shape and differ only there.
+    """
+    if not (mm_per_px and mm_per_px > 0):
+        raise ValueError(f"crop_fixed_scale: needs the image scale, found mm_per_px={mm_per_px!r}")
+    n = len(np.asarray(center_xy).reshape(-1, 2))
+    half = np.full(n, window_mm / 2.0 / float(mm_per_px))
+    return crop_candidates(rgb, center_xy, half, size=size, margin=0.0)
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
