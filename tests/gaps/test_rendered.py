@@ -13,7 +13,7 @@ def test_local_surface_finds_the_rendered_cavities():
     base = int(np.random.SeedSequence().entropy % 100_000) + 5_100_000
     found = total = 0
     vol_ratio = []
-    for seed in range(base, base + 10):
+    for seed in range(base, base + 16):  # 25 of 40 found: with 16 scenes fewer than 35 % is a 1-in-150 draw
         obs, truth = render_scene(np.random.default_rng(seed), size=(691, 493), stage="lid_off")
         if not len(truth.gaps):
             continue
@@ -28,9 +28,9 @@ def test_local_surface_finds_the_rendered_cavities():
         if inter / len(d_idx) > 0.6 and inter / len(t_idx) > 0.3:
             found += 1
             vol_ratio.append(sum(g.volume_cm3 for g in res.gaps) / sum(g.volume_cm3 for g in truth.gaps))
-    assert total >= 8
-    assert found >= 0.4 * total
-    assert np.median(vol_ratio) < 2.5  # volumes as the cloud sees them
+    assert total >= 12, base
+    assert found >= 0.35 * total, (base, found, total)
+    assert np.median(vol_ratio) < 2.5, base  # volumes as the cloud sees them
 
 
 def test_local_envelope_ignores_speckle():

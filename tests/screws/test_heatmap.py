@@ -34,6 +34,39 @@ def test_heatmap_training_smoke(tmp_path):
     assert c.center_xy.shape[1] == 2 and (c.radius > 0).all()
 
 
+def test_boxed_photos_become_training_scenes_at_the_no_scale_width(tmp_path):
+    from reclaim.eval.screws import Boxes
+    from reclaim.io.images import write_image
+    from reclaim.screws.heatmap import WORK_WIDTH
+    from reclaim.screws.heatmap_train import box_heatmap_scenes
+
+    img = np.zeros((360, 640, 3), np.uint8)
+    write_image(tmp_path / "a.png", img)
+    b = Boxes(np.array([[100.0, 50.0, 140.0, 90.0], [300.0, 200.0, 320.0, 230.0]]), np.array(["hex", "phillips"]))
+    (rgb, c, r), = box_heatmap_scenes({str(tmp_path / "a.png"): b})
+    s = WORK_WIDTH / 640
+    assert rgb.shape == (round(360 * s), WORK_WIDTH, 3)
+    assert c == pytest.approx(np.array([[120.5, 70.5], [310.5, 215.5]]) * s - 0.5)
+    assert r == pytest.approx(np.array([20.0, 12.5]) * s)
+
+
+@pytest.mark.slow
+def test_heatmap_fine_tunes_from_earlier_weights(tmp_path):
+    pytest.importorskip("torch")
+    from reclaim.nn.weights import load_weights
+    from reclaim.screws.heatmap_train import render_heatmap_scenes, train_heatmap
+
+    scenes = render_heatmap_scenes([5], family="board")
+    train_heatmap(scenes, out=tmp_path / "a", epochs=1, steps_per_epoch=1, batch=2, size=128, progress=False)
+    train_heatmap(scenes, out=tmp_path / "b", epochs=1, steps_per_epoch=1, batch=2, size=128, progress=False, lr=0.0,
+                  init=tmp_path / "a" / "model.safetensors", card_extra={"note": "x"})
+    a, _ = load_weights(tmp_path / "a" / "model.safetensors")
+    b, card = load_weights(tmp_path / "b" / "model.safetensors")
+    assert card["note"] == "x" and "then model.safetensors" in card["training"]["initialisation"]
+    k = "out.weight"
+    assert np.allclose(a[k].numpy(), b[k].numpy(), atol=1e-3)  # lr 0: the earlier weights, unchanged
+
+
 def test_region_of_interest_gives_the_same_peaks_in_photo_pixels():
     """The heatmap run on the device region only finds the screws it finds on the whole photo, in place."""
     pytest.importorskip("torch")

@@ -125,3 +125,15 @@ def test_fixed_scale_crops_show_a_head_at_its_size_in_mm(mm_per_px):
     assert abs(xs.mean() - 31.5) < 0.6 and abs(ys.mean() - 31.5) < 0.6
     with pytest.raises(ValueError, match="scale"):
         crop_fixed_scale(img, np.array([[cx, cy]]), None, window_mm=6.4, size=64)
+
+
+@pytest.mark.parametrize("sensor", ["rgbd", "thesis"])
+def test_the_scale_comes_from_the_rig(sensor):
+    """Without the renderer's metadata the image scale is read from the calibration (both rigs)."""
+    from reclaim.screws.detector import rig_mm_per_px
+    from reclaim.synth import render_scene
+
+    obs, truth = render_scene(np.random.default_rng(), "hdd", size=(691, 493), sensor=sensor, cloud=False)
+    look = next(o for o in (obs if isinstance(obs, list) else [obs]) if o.rgb is not None)
+    assert not (look.meta or {}).get("mm_per_px_table")
+    assert rig_mm_per_px(look) == pytest.approx(truth.metadata["mm_per_px_table"], rel=1e-3)

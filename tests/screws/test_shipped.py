@@ -26,12 +26,12 @@ def test_shipped_model_on_fresh_drives(detector):
     r = evaluate_synthetic(detector, _fresh_seeds(6))
     if r["screws"] == 0:
         pytest.skip("no visible screws in these renders")
-    # measured on 50 drives (three sets of 15-20): candidate recall 0.89-0.98, AP50 0.89-0.95,
-    # drive 0.95-1.0, type 0.65-0.71, IoU 0.85; six drives vary more
+    # measured on three sets of 20 drives: candidate recall 0.96-1.0, AP50 0.97-0.999, drive
+    # 0.99-1.0, type 0.88-1.0 (the fixed-scale type classifier), IoU 0.90-0.91; six drives vary more
     assert r["candidate_recall"] >= 0.70
     assert r["ap50"] >= 0.70
     assert r["drive_accuracy"] >= 0.70
-    assert r["type_accuracy"] >= 0.25  # sizes within a drive are the weak part (0.65-0.71 on 50 drives)
+    assert r["type_accuracy"] >= 0.60  # sizes within a drive are the weak part (T8 taken for T9)
     assert r["mean_iou_detections"] > 0.80
 
 

@@ -95,3 +95,19 @@ def load_weights(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
             raise ModelError(f"{card_path}: unreadable model card ({exc})") from exc
     state = {k: (v.to(torch.float32) if v.is_floating_point() else v) for k, v in tensors.items()}
     return state, card
+
+
+def init_from(model: Any, path: str | Path, what: str) -> dict[str, Any]:
+    """Load earlier weights into ``model`` to train on from them; returns their card.
+
+    Raises:
+        InputError: the weights do not fit the network (``what`` names it in the message).
+    """
+    from ..errors import InputError
+
+    state, card = load_weights(path)
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as exc:
+        raise InputError(f"{path}: weights do not fit the {what} ({exc})") from exc
+    return card

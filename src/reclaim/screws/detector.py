@@ -44,8 +44,8 @@ def rig_mm_per_px(obs: Observation) -> float | None:
         cam = proj.camera(rig.rgb_camera)
         W, H = cam.image_size if getattr(cam, "image_size", None) else (None, None)
         u, v = ((W - 1) / 2, (H - 1) / 2) if W else (cam.K[0, 2], cam.K[1, 2])
-        pts = proj.lift(np.array([[u, v], [u + 1, v]]), rig.rgb_camera, z=0.0)
-        xyz = np.asarray(getattr(pts, "xyz", pts))
+        xyz = proj.lift(np.array([[u, v], [u + 1, v]]), rig.rgb_camera, angle_deg=float(obs.table_angle_deg or 0.0),
+                        plane_height_m=0.0).points
         d = float(np.linalg.norm(xyz[1] - xyz[0])) * 1000.0
         return d if np.isfinite(d) and d > 0 else None
     except Exception:  # noqa: BLE001 - a rig that cannot say its scale: go on without it

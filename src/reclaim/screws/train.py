@@ -188,13 +188,9 @@ def train_classifier(train: CropSet, val: CropSet, *, out: str | Path, size: int
     out = Path(out)
     model = build_screwnet(pretrained=init is None)
     if init is not None:
-        from ..nn.weights import load_weights
+        from ..nn.weights import init_from
 
-        state, _ = load_weights(init)
-        try:
-            model.load_state_dict(state)
-        except RuntimeError as exc:
-            raise InputError(f"{init}: weights do not fit the screw classifier ({exc})") from exc
+        init_from(model, init, "screw classifier")
     model = model.to(memory_format=torch.channels_last)
     counts = np.bincount(train.labels, minlength=len(CLASSES)).astype(float)
     w = np.where(counts > 0, (counts.sum() / np.maximum(counts, 1)) ** 0.5, 0.0)
