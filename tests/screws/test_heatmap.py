@@ -78,17 +78,20 @@ def test_region_of_interest_gives_the_same_peaks_in_photo_pixels():
         hp = HeatmapProposer.load()
     except ModelError:
         pytest.skip("no shipped heatmap")
-    seed = int(np.random.SeedSequence().entropy % 100_000) + 3_100_000
-    obs, truth = render_scene(np.random.default_rng(seed), size=(1382, 986), cloud=False, stage="lid_off")
-    xy = np.array([s.center_xy for s in truth.screws])
-    lo, hi = xy.min(axis=0) - 40, xy.max(axis=0) + 40
-    roi = (float(max(lo[0], 0)), float(max(lo[1], 0)), float(min(hi[0], 1382)), float(min(hi[1], 986)))
-    mpp = float(truth.metadata["mm_per_px_table"])
-    full, part = hp.propose(obs.rgb, mm_per_px=mpp), hp.propose(obs.rgb, mm_per_px=mpp, roi_xyxy=roi)
-    inside = ((full.center_xy[:, 0] >= roi[0] + 20) & (full.center_xy[:, 0] < roi[2] - 20)
-              & (full.center_xy[:, 1] >= roi[1] + 20) & (full.center_xy[:, 1] < roi[3] - 20))
-    a = full.center_xy[inside & (full.score > 0.5)]
-    assert len(a) >= 3, seed
+    base = int(np.random.SeedSequence().entropy % 100_000) + 3_100_000
+    for seed in range(base, base + 5):  # a drive with at least 3 confident peaks (1 in 7 has fewer)
+        obs, truth = render_scene(np.random.default_rng(seed), size=(1382, 986), cloud=False, stage="lid_off")
+        xy = np.array([s.center_xy for s in truth.screws])
+        lo, hi = xy.min(axis=0) - 40, xy.max(axis=0) + 40
+        roi = (float(max(lo[0], 0)), float(max(lo[1], 0)), float(min(hi[0], 1382)), float(min(hi[1], 986)))
+        mpp = float(truth.metadata["mm_per_px_table"])
+        full, part = hp.propose(obs.rgb, mm_per_px=mpp), hp.propose(obs.rgb, mm_per_px=mpp, roi_xyxy=roi)
+        inside = ((full.center_xy[:, 0] >= roi[0] + 20) & (full.center_xy[:, 0] < roi[2] - 20)
+                  & (full.center_xy[:, 1] >= roi[1] + 20) & (full.center_xy[:, 1] < roi[3] - 20))
+        a = full.center_xy[inside & (full.score > 0.5)]
+        if len(a) >= 3:
+            break
+    assert len(a) >= 3, base
     d = np.linalg.norm(a[:, None] - part.center_xy[None], axis=2).min(axis=1)
     cell = STRIDE / full.meta["work_scale"]  # one heatmap cell in photo pixels: the crop resamples the grid
     assert np.all(d < cell), (seed, d, cell)
