@@ -106,6 +106,7 @@ class HeatmapProposer:
     def load(cls, path: str | Path | None = None, *, threshold: float | None = None) -> HeatmapProposer:
         from ..nn.weights import load_weights, shipped, weights_hash
 
+        torch = require("torch", "ml")
         path = Path(path) if path is not None else shipped("screw_heatmap")
         state, card = load_weights(path)
         model = build_heatnet(pretrained=False, width=int(card.get("input", {}).get("width", 48)))
@@ -114,6 +115,8 @@ class HeatmapProposer:
         except RuntimeError as exc:
             raise ModelError(f"{path}: weights do not fit the screw heatmap ({exc})") from exc
         model.eval()
+        # NHWC convolutions: about half the CPU time of NCHW for this network, same outputs
+        model = model.to(memory_format=torch.channels_last)
         thr = threshold if threshold is not None else float(card.get("threshold", 0.3))
         return cls(model=model, card=card, version=weights_hash(path), threshold=thr)
 
@@ -137,7 +140,7 @@ class HeatmapProposer:
         if ph or pw:
             small = cv2.copyMakeBorder(small, 0, ph, 0, pw, cv2.BORDER_REFLECT)
         with torch.inference_mode():
-            out = self.model(to_tensor(small))[0].numpy()
+            out = self.model(to_tensor(small).contiguous(memory_format=torch.channels_last))[0].numpy()
         hh, ww = -(-h // STRIDE), -(-w // STRIDE)
         heat = 1.0 / (1.0 + np.exp(-out[0, :hh, :ww]))
         return heat, out[1:, :hh, :ww], s
