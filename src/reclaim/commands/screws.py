@@ -89,6 +89,9 @@ def detect_cmd(
     rgb = read_image(image)
     det = ScrewDetector(cfg)
     scale = _scale(mm_per_px, rig, image)
+    if scale is None:
+        typer.echo(f"{image}: no image scale (give --mm-per-px or --rig): head sizes are read from the crop "
+                   "alone and are often one size off", err=True)
     screws = det.detect(rgb, mm_per_px=scale, roi_xyxy=_roi(roi), keep_all=show_all)
     if overlay is not None:
         from ..io.images import write_image
