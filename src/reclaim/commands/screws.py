@@ -194,8 +194,7 @@ def train(
         tr, va = allset[idx[k:]], allset[idx[:k]]
     m = train_classifier(tr, va, out=out, size=size, epochs=epochs, frozen_epochs=frozen_epochs, batch=batch,
                          lr=lr, seed=seed, threads=threads, resume=resume, init=init,
-                         window_mm=window_mm if types else None, scale_dropout=0.0 if types else 0.15,
-                         card_extra={"name": "screw_types"} if types else None)
+                         window_mm=window_mm if types else None, scale_dropout=0.0 if types else 0.15)
     typer.echo(f"validation: accuracy {m['accuracy']:.3f}, detector F1 {m['detector_f1']:.3f} at threshold "
                f"{m['threshold']:.2f}, type accuracy {m['type_accuracy']:.3f}, min class accuracy "
                f"{m['min_class_accuracy']:.3f}, macro F1 {m['macro_f1']:.3f}")

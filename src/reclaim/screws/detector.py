@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..config import ScrewConfig
-from ..errors import ModelError
+from ..errors import CalibrationError, ModelError
 from ..scene import Entities, Observation, Screw
 from .classify import Ensemble, Prediction, ScrewClassifier
 from .propose import Candidates, circle_iou, crop_candidates, find_candidates, merge_candidates
@@ -48,8 +48,8 @@ def rig_mm_per_px(obs: Observation) -> float | None:
                         plane_height_m=0.0).points
         d = float(np.linalg.norm(xyz[1] - xyz[0])) * 1000.0
         return d if np.isfinite(d) and d > 0 else None
-    except Exception:  # noqa: BLE001 - a rig that cannot say its scale: go on without it
-        return None
+    except (CalibrationError, ValueError, np.linalg.LinAlgError):  # a rig that cannot say its scale: go on
+        return None  # without it (a programming error still raises: it once hid a wrong keyword here)
 
 
 def nms_circles(center_xy: np.ndarray, radius: np.ndarray, score: np.ndarray, *, iou: float = 0.4) -> np.ndarray:

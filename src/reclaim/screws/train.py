@@ -225,8 +225,10 @@ def train_classifier(train: CropSet, val: CropSet, *, out: str | Path, size: int
     metrics = evaluate_crops(ScrewClassifier(model, {"input": {"size": size}}), val)
     off_err = _offset_gain(model, size, val)
     card = {
-        "name": "screws", "task": "screw candidate crops: not a screw (artefact) vs the 12 head types, "
-                                  "plus the offset of the true circle",
+        "name": "screws" if window_mm is None else "screw_types",
+        "task": ("screw candidate crops: not a screw (artefact) vs the 12 head types, plus the offset of the true "
+                 "circle" if window_mm is None else "head type of an accepted screw (12 classes) from a crop of "
+                 f"{window_mm:g} mm around its refined centre, plus its refined radius in mm"),
         "architecture": "EfficientNet-Lite0 (timm tf_efficientnet_lite0, features to stride 32) + mean pool "
                         "+ log radius (mm) -> MLP(322-256-16)",
         "input": ({"size": size, "margin": margin, "normalisation": "(x - 127) / 128, RGB",
