@@ -61,8 +61,10 @@ class RecordedTable:
 @dataclass
 class _Block:
     name: str
-    run: Callable[[Observation], Any]
+    run: Callable[..., Any]
     version: str = ""
+    #: an image block that also takes the cloud look (``run(image_obs, cloud_obs)``)
+    with_cloud: bool = False
 
 
 class StateEstimator:
@@ -140,7 +142,7 @@ class StateEstimator:
 
         def run(block: _Block, obs: Observation) -> tuple[str, Any, float]:
             t0 = time.perf_counter()
-            out = block.run(obs)
+            out = block.run(obs, cloud_obs if cloud_obs is not obs else None) if block.with_cloud else block.run(obs)
             return block.name, out, time.perf_counter() - t0
 
         jobs = [(b, cloud_obs) for b in self.cloud_blocks if cloud_obs is not None]
@@ -218,7 +220,7 @@ def _screw_block(cfg: EstimatorConfig) -> _Block:
     from .screws import ScrewDetector
 
     det = ScrewDetector(cfg.screws)
-    return _Block("screws", det.run, det.version)
+    return _Block("screws", det.run, det.version, with_cloud=True)
 
 
 def _component_block(cfg: EstimatorConfig) -> _Block:

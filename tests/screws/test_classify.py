@@ -66,7 +66,7 @@ def test_fixed_scale_type_classifier_trains_from_earlier_weights_and_is_used_wit
         window_mm, input_size, version, path = 6.4, 32, "ph1", "ph1"
 
         def crops(self, rgb, xy, r, mm_per_px=None):
-            assert mm_per_px, "the fixed-scale model is only used with a scale"
+            assert mm_per_px is not None and np.all(np.asarray(mm_per_px) > 0), "the fixed-scale model needs a scale"
             return typer.crops(rgb, xy, r, mm_per_px)
 
         def predict(self, crops, radius_mm=None):

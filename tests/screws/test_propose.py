@@ -1,3 +1,5 @@
+import dataclasses
+
 import cv2
 import numpy as np
 import pytest
@@ -138,3 +140,51 @@ def test_the_scale_comes_from_the_rig(sensor):
     look = next(o for o in (obs if isinstance(obs, list) else [obs]) if o.rgb is not None)
     assert not (look.meta or {}).get("mm_per_px_table")
     assert rig_mm_per_px(look) == pytest.approx(truth.metadata["mm_per_px_table"], rel=1e-3)
+
+
+def test_fixed_scale_crops_take_one_scale_per_centre():
+    """A scale per centre crops each window at its own scale; one scale for all gives the same crops."""
+    rng = np.random.default_rng()
+    img = rng.integers(0, 255, (300, 400, 3), dtype=np.uint8)
+    xy = np.array([[120.0, 150.0], [260.0, 140.0]])
+    one = crop_fixed_scale(img, xy, 0.1, window_mm=6.4, size=32)
+    both = crop_fixed_scale(img, xy, np.array([0.1, 0.1]), window_mm=6.4, size=32)
+    assert np.array_equal(one, both)
+    mixed = crop_fixed_scale(img, xy, np.array([0.1, 0.05]), window_mm=6.4, size=32)
+    assert np.array_equal(mixed[0], one[0]) and not np.array_equal(mixed[1], one[1])
+    with pytest.raises(ValueError, match="scale"):
+        crop_fixed_scale(img, xy, np.array([0.1, np.nan]), window_mm=6.4, size=32)
+    with pytest.raises(ValueError, match="scale"):
+        crop_fixed_scale(img, xy, np.array([0.1, 0.1, 0.1]), window_mm=6.4, size=32)
+
+
+@pytest.mark.parametrize("sensor", ["rgbd", "thesis"])
+def test_head_scales_come_from_each_heads_depth(sensor):
+    """Each head's scale, from the noisy depth map (RGB-D) or the stereo cloud (thesis rig), is within
+    1 % of the render's (its radius in mm over its radius in px), while the table-plane scale is off
+    by the head's height (lid screws stand ~3 cm up)."""
+    from reclaim.screws.detector import head_scales
+    from reclaim.synth import render_scene
+
+    rng = np.random.default_rng()
+    for _ in range(20):
+        looks, truth = render_scene(rng, "hdd", size=(691, 493), sensor=sensor, stage="lid_on")
+        looks = looks if isinstance(looks, list) else [looks]
+        img = next(o for o in looks if o.rgb is not None)
+        cloud = next((o for o in looks if o.cloud is not None), None) if sensor == "thesis" else None
+        if sensor == "thesis":
+            img = dataclasses.replace(img, depth=None)  # the scale from the cloud alone
+        ts = [s for s in truth.screws if s.label == "screw"]
+        if len(ts) >= 3:
+            break
+    xy = np.array([s.center_xy for s in ts])
+    r = np.array([s.radius_px for s in ts])
+    true = np.array([s.radius_mm / s.radius_px for s in ts])
+    got = head_scales(img, xy, r, cloud_obs=cloud)
+    assert np.isfinite(got).all()
+    assert np.abs(np.log(got / true)).max() < 0.01
+    table = truth.metadata["mm_per_px_table"]
+    assert np.abs(np.log(table / true)).mean() > 0.015
+    # no depth and no cloud: nothing known
+    bare = type(img)(rgb=img.rgb, rig=img.rig)
+    assert np.isnan(head_scales(bare, xy, r)).all()

@@ -89,3 +89,36 @@ def test_type_views_keep_the_screws_and_give_probabilities(detector):
     assert len(one) == len(four) > 0
     assert np.allclose([s.center_xy for s in one], [s.center_xy for s in four])
     assert all(s.head_type is not None and 0.0 < s.type_score <= 1.0 for s in four if s.label == "screw")
+
+
+def test_pipeline_reads_head_types_at_each_heads_scale_from_the_cloud():
+    """With the thesis rig the screw block gets the stereo cloud: each accepted head's radius in mm
+    is measured at its own distance, not on the table plane (heads on a closed drive stand ~3 cm up,
+    so the table-plane scale would make them ~4 % larger)."""
+    from reclaim.config import (
+        BookkeepingConfig,
+        ComponentConfig,
+        EstimatorConfig,
+        GapConfig,
+        RelationsConfig,
+        WireConfig,
+    )
+    from reclaim.pipeline import StateEstimator
+
+    cfg = EstimatorConfig(components=ComponentConfig(enabled=False), wires=WireConfig(enabled=False),
+                          gaps=GapConfig(enabled=False), relations=RelationsConfig(enabled=False),
+                          bookkeeping=BookkeepingConfig(enabled=False), concurrent=False)
+    est = StateEstimator(cfg)
+    rng = np.random.default_rng(_fresh_seeds(1)[0])
+    for _ in range(10):
+        looks, truth = render_scene(rng, "hdd", stage="lid_on", sensor="thesis", n_points=60_000)
+        rep = est.analyze(looks)
+        screws = [s for s in rep.scene.screws if s.label == "screw" and s.radius_mm]
+        if len(screws) >= 3:
+            break
+    else:
+        pytest.skip("no closed drive with 3 screws found in 10 renders")
+    table = truth.metadata["mm_per_px_table"]
+    ratio = np.array([s.radius_mm / s.radius_px for s in screws]) / table
+    assert np.median(ratio) < 0.985
+    assert (ratio > 0.9).all() and (ratio <= 1.0 + 1e-6).all()

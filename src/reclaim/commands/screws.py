@@ -1,6 +1,6 @@
 """``reclaim screws``: screws and their head types in a photo; training and evaluation of the block.
 
-    reclaim screws IMAGE [--json] [--mm-per-px F | --rig RIG.yaml] [--roi x0,y0,x1,y1] [--overlay PNG]
+    reclaim screws IMAGE [--json] [--mm-per-px F | --rig RIG.yaml [--depth D]] [--roi x0,y0,x1,y1] [--overlay PNG]
     reclaim screws candidates IMAGE [--json]          the Hough stage alone
     reclaim train screws DATA_DIR --out MODEL_DIR     (DATA_DIR: class folders; --synthetic N renders them)
     reclaim evaluate screws [--synthetic N --seed S] [--boxes LIST | --yolo IMAGES_DIR] [--out DIR]
@@ -31,18 +31,43 @@ def _roi(text: str | None):
     return tuple(v)
 
 
-def _scale(mm_per_px: float | None, rig: Path | None, image_path: Path) -> float | None:
-    if mm_per_px is not None:
-        return mm_per_px
+def _rig(rig: Path | None):
     if rig is None:
         return None
     from ..io.calibration import read_calibration
-    from ..scene import Observation, Rig
-    from ..screws.detector import rig_mm_per_px
+    from ..scene import Rig
 
     cal = read_calibration(rig)
-    rig_obj = cal if isinstance(cal, Rig) else Rig(cameras={cal.name: cal}, rgb_camera=cal.name, cloud_frame=cal.name)
+    return cal if isinstance(cal, Rig) else Rig(cameras={cal.name: cal}, rgb_camera=cal.name, cloud_frame=cal.name)
+
+
+def _scale(mm_per_px: float | None, rig_obj, image_path: Path) -> float | None:
+    if mm_per_px is not None:
+        return mm_per_px
+    if rig_obj is None:
+        return None
+    from ..scene import Observation
+    from ..screws.detector import rig_mm_per_px
+
     return rig_mm_per_px(Observation(rgb=None, rig=rig_obj, source={"image": str(image_path)}))
+
+
+def _head_scale(rgb, depth: Path | None, rig_obj, image_path: Path):
+    """``(centres, radii) -> mm/px`` at each head from a depth map aligned with the image, or None."""
+    if depth is None:
+        return None
+    from ..errors import InputError
+    from ..io.images import read_depth
+    from ..scene import Observation
+    from ..screws.detector import head_scales
+
+    if rig_obj is None:
+        raise InputError("--depth needs --rig (the camera that turns depth into a scale)", path=depth)
+    dmap = read_depth(depth)
+    if dmap.shape != rgb.shape[:2]:
+        raise InputError(f"expected a depth map of the image's size {rgb.shape[:2]}, found {dmap.shape}", path=depth)
+    obs = Observation(rgb=rgb, depth=dmap, rig=rig_obj, source={"image": str(image_path), "depth": str(depth)})
+    return lambda xy, r: head_scales(obs, xy, r)
 
 
 def screw_json(screw) -> dict:
@@ -62,6 +87,8 @@ def detect_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="print a JSON array of screws")] = False,
     mm_per_px: Annotated[float | None, typer.Option("--mm-per-px", help="image scale on the device")] = None,
     rig: Annotated[Path | None, typer.Option("--rig", help="calibration (the scale comes from it)")] = None,
+    depth: Annotated[Path | None, typer.Option("--depth", help="depth aligned with IMAGE (mm PNG, TIFF, .npy; "
+                                               "with --rig): head types read at each head's own scale")] = None,
     roi: Annotated[str | None, typer.Option("--roi", help="device region x0,y0,x1,y1 (px)")] = None,
     overlay: Annotated[Path | None, typer.Option("--overlay", help="write a picture of the screws here")] = None,
     weights: Annotated[list[Path] | None, typer.Option("--weights", help="ensemble member (repeatable)")] = None,
@@ -88,11 +115,13 @@ def detect_cmd(
         cfg = cfg.model_copy(update=upd)
     rgb = read_image(image)
     det = ScrewDetector(cfg)
-    scale = _scale(mm_per_px, rig, image)
+    rig_obj = _rig(rig)
+    scale = _scale(mm_per_px, rig_obj, image)
+    head = _head_scale(rgb, depth, rig_obj, image)
     if scale is None:
         typer.echo(f"{image}: no image scale (give --mm-per-px or --rig): head sizes are read from the crop "
                    "alone and are often one size off", err=True)
-    screws = det.detect(rgb, mm_per_px=scale, roi_xyxy=_roi(roi), keep_all=show_all)
+    screws = det.detect(rgb, mm_per_px=scale, roi_xyxy=_roi(roi), keep_all=show_all, head_scale=head)
     if overlay is not None:
         from ..io.images import write_image
         from ..scene import Scene
@@ -216,6 +245,9 @@ def evaluate(
     out: Annotated[Path, typer.Option("--out", help="folder of the figures")] = Path("out/eval_screws"),
     weights: Annotated[list[Path] | None, typer.Option("--weights", help="ensemble member (repeatable)")] = None,
     no_scale: Annotated[bool, typer.Option("--no-scale", help="hide the image scale from the classifier")] = False,
+    no_depth: Annotated[bool, typer.Option("--no-depth", help="read head types at the table-plane scale, "
+                                           "not at each head's scale from the rendered depth")] = False,
+    size: Annotated[str, typer.Option(help="render size WIDTHxHEIGHT")] = "1382x986",
     as_json: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
     """Screw detection AP (VOC, IoU 0.5), type accuracy, candidate recall and a precision-recall picture."""
@@ -228,8 +260,10 @@ def evaluate(
     det = ScrewDetector(cfg)
     results, curves = {}, {}
     if synthetic:
+        from .wires import _size
+
         r = ev.evaluate_synthetic(det, range(seed, seed + synthetic), use_scale=not no_scale, family=family,
-                                  progress=True)
+                                  use_depth=not no_depth, size=_size(size), progress=True)
         curves[f"synthetic {family}"] = r.pop("curve")
         results["synthetic"] = r
     if unscrewed:

@@ -230,13 +230,19 @@ def candidate_recall(cands: Any, truth: Boxes, *, iou: float = 0.5) -> tuple[int
 
 
 def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, int] = (1382, 986),
-                       use_scale: bool = True, family: str = "hdd", progress: bool = False) -> dict[str, Any]:
+                       use_scale: bool = True, family: str = "hdd", use_depth: bool = True,
+                       progress: bool = False) -> dict[str, Any]:
     """Render fresh scenes and score a :class:`~reclaim.screws.ScrewDetector` on them.
+
+    With ``use_scale`` the detector has the table-plane scale, as from a calibration; with
+    ``use_depth`` as well, head types are read at each head's own scale from the render's (noisy)
+    depth map, as the pipeline does with a depth map or cloud (:func:`~reclaim.screws.detector.head_scales`).
 
     Returns AP50 of screw detection (class-agnostic), mean IoU of the matched detections, type
     accuracy on the detected screws, the candidates' recall and mean IoU, the thesis' pipeline
     accuracy, the per-type AP, and the precision-recall curves.
     """
+    from ..screws.detector import head_scales
     from ..screws.types import head_type
     from ..synth import render_scene
 
@@ -260,7 +266,11 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
         hits, n_gt = hits + h, n_gt + n
         if h:
             c_iou.append(mi * h)
-        screws = detector.detect(obs.rgb, mm_per_px=mpp)
+        head = None
+        if use_scale and use_depth and obs.depth is not None:
+            def head(xy: np.ndarray, r: np.ndarray, obs: Any = obs) -> np.ndarray:
+                return head_scales(obs, xy, r)
+        screws = detector.detect(obs.rgb, mm_per_px=mpp, head_scale=head)
         p = Boxes.from_screws(screws)
         p.labels = np.array([head_type(x).name if x != "screw" else x for x in p.labels], dtype=object)
         preds.append(p)

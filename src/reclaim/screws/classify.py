@@ -135,12 +135,14 @@ class ScrewClassifier:
         return float(w) if w else None
 
     def crops(self, rgb: np.ndarray, center_xy: np.ndarray, radius: np.ndarray,
-              mm_per_px: float | None = None) -> np.ndarray:
-        """The input crops of circles in ``rgb`` for this model: circle plus margin, or a fixed window in mm."""
+              mm_per_px: float | np.ndarray | None = None) -> np.ndarray:
+        """The input crops of circles in ``rgb`` for this model: circle plus margin, or a fixed window in mm
+        (``mm_per_px``: the image's scale, or one per circle).
+        """
         from .propose import crop_candidates, crop_fixed_scale
 
         if self.window_mm is not None:
-            if not mm_per_px:
+            if mm_per_px is None or not np.all(np.asarray(mm_per_px) > 0):
                 raise ModelError(f"{self.path or 'screw classifier'}: a fixed-scale model needs the image scale")
             return crop_fixed_scale(rgb, center_xy, mm_per_px, window_mm=self.window_mm, size=self.input_size)
         return crop_candidates(rgb, center_xy, radius, size=self.input_size, margin=self.margin)

@@ -268,7 +268,8 @@ def render_crop_dataset(seeds: Iterable[int], *, cfg: ScrewConfig | None = None,
 
 def render_type_dataset(seeds: Iterable[int], *, family: str = "hdd", size: int = 64, window_mm: float = 6.4,
                         image_size: tuple[int, int] = (1382, 986), copies: int = 1, centre_error: float = 0.03,
-                        radius_error: float = 0.05, progress: bool = False) -> CropSet:
+                        radius_error: float = 0.05, scale: str = "head", scale_error: float = 0.01,
+                        progress: bool = False) -> CropSet:
     """Fixed-scale crops of every true screw of rendered scenes, for the head-type classifier.
 
     The type classifier looks at screws the detector already accepted and refined, so its crops are
@@ -276,6 +277,12 @@ def render_type_dataset(seeds: Iterable[int], *, family: str = "hdd", size: int 
     axis, radius ``radius_error`` in log; measured on held-out drives: 0.03 and 0.045), and span
     ``window_mm`` at ``size`` px whatever the head's size (:func:`~reclaim.screws.propose.crop_fixed_scale`).
     ``radius_mm`` is the perturbed radius; offsets are NaN (no regression to learn).
+
+    The crops' scale is what inference has: with ``scale="head"`` each head's own, measured from
+    the render's depth map (:func:`~reclaim.screws.detector.head_scales`, as the pipeline does from
+    its depth or cloud), times a log-normal error of ``scale_error`` (a real depth sensor is less
+    exact than the render's); with ``"table"`` the table-plane scale of the whole image (what
+    ``reclaim screws --mm-per-px`` has without depth).
 
     Args:
         seeds: one rendered scene per seed.
@@ -286,10 +293,15 @@ def render_type_dataset(seeds: Iterable[int], *, family: str = "hdd", size: int 
         copies: perturbed crops per true screw.
         centre_error: standard deviation of the centre error per axis, in radii.
         radius_error: standard deviation of log(radius error).
+        scale: ``"head"`` or ``"table"`` (see above).
+        scale_error: standard deviation of log(scale error) with ``scale="head"``.
         progress: show a progress bar.
     """
     from ..synth import render_scene
+    from .detector import head_scales
 
+    if scale not in ("head", "table"):
+        raise ValueError(f"render_type_dataset: scale must be 'head' or 'table', found {scale!r}")
     parts: list[CropSet] = []
     it = list(seeds)
     if progress:
@@ -308,9 +320,13 @@ def render_type_dataset(seeds: Iterable[int], *, family: str = "hdd", size: int 
         lab = np.repeat(np.array([1 + NAMES.index(head_type(s.head_type).name) for s in screws], np.int64), copies)
         xy = xy + rng.normal(0, centre_error, xy.shape) * r[:, None]
         r = r * np.exp(rng.normal(0, radius_error, r.shape))
-        crops = crop_fixed_scale(obs.rgb, xy, mpp, window_mm=window_mm, size=size)
+        m = np.full(len(xy), mpp)
+        if scale == "head":
+            h = head_scales(obs, xy, r)
+            m = np.where(np.isfinite(h), h, mpp) * np.exp(rng.normal(0, scale_error, len(xy)))
+        crops = crop_fixed_scale(obs.rgb, xy, m, window_mm=window_mm, size=size)
         names = np.array([f"{family}{seed}_{i:03d}.png" for i in range(len(lab))], dtype=object)
-        parts.append(CropSet(crops, lab, (r * mpp).astype(np.float32), np.full((len(lab), 3), np.nan, np.float32),
+        parts.append(CropSet(crops, lab, (r * m).astype(np.float32), np.full((len(lab), 3), np.nan, np.float32),
                              names))
     if not parts:
         return CropSet(np.zeros((0, size, size, 3), np.uint8), np.zeros(0, np.int64), np.zeros(0, np.float32),

@@ -11,6 +11,7 @@ runs at a fixed scale, radii are reported in millimetres and the classifier can 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -22,7 +23,7 @@ from .classify import Ensemble, Prediction, ScrewClassifier
 from .propose import Candidates, circle_iou, crop_candidates, find_candidates, merge_candidates
 from .types import NAMES, bit_for
 
-__all__ = ["ScrewDetector", "rig_mm_per_px", "nms_circles"]
+__all__ = ["ScrewDetector", "rig_mm_per_px", "head_scales", "nms_circles"]
 
 
 def rig_mm_per_px(obs: Observation) -> float | None:
@@ -50,6 +51,55 @@ def rig_mm_per_px(obs: Observation) -> float | None:
         return d if np.isfinite(d) and d > 0 else None
     except (CalibrationError, ValueError, np.linalg.LinAlgError):  # a rig that cannot say its scale: go on
         return None  # without it (a programming error still raises: it once hid a wrong keyword here)
+
+
+def head_scales(obs: Observation, center_xy: np.ndarray, radius_px: np.ndarray, *,
+                cloud_obs: Observation | None = None, min_samples: int = 3) -> np.ndarray:
+    """Millimetres per pixel at each screw head, from the head's own distance to the camera.
+
+    The table-plane scale (:func:`rig_mm_per_px`) is off for a head that stands above the table: a
+    lid screw 28 mm up, seen from 60 cm, is imaged ~5 % larger, about half the step from a T8 to a
+    T9 recess. Here each head's depth is the median of the depth map (``obs.depth``, aligned with
+    the image) or of the cloud (``cloud_obs``, through the rig) at its centre and eight points at
+    half its radius; the scale is the size of one pixel at that depth through the RGB camera.
+
+    Returns:
+        (N,) mm per px; NaN where the head has fewer than ``min_samples`` depth samples, or no rig.
+    """
+    xy = np.asarray(center_xy, np.float64).reshape(-1, 2)
+    r = np.broadcast_to(np.asarray(radius_px, np.float64), (len(xy),))
+    out = np.full(len(xy), np.nan)
+    rig = obs.rig
+    cloud = cloud_obs.cloud if cloud_obs is not None else None
+    if not len(xy) or rig is None or rig.rgb_camera not in rig.cameras or (obs.depth is None and cloud is None):
+        return out
+    from ..geometry import Projector
+
+    proj = Projector.from_rig(rig)
+    cam = proj.camera(rig.rgb_camera)
+    ang = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+    ring = np.concatenate([[[0.0, 0.0]], np.column_stack([np.cos(ang), np.sin(ang)])])  # (9, 2)
+    pts = xy[:, None, :] + 0.5 * r[:, None, None] * ring[None]
+    angle = float(obs.table_angle_deg or 0.0)
+    cloud_angle = float(cloud_obs.table_angle_deg or 0.0) if cloud_obs is not None else angle
+    try:
+        lifted = proj.lift(pts.reshape(-1, 2), rig.rgb_camera, angle_deg=angle, depth_map=obs.depth, cloud=cloud,
+                           cloud_frame=rig.cloud_frame, cloud_angle_deg=cloud_angle, frame=rig.rgb_camera,
+                           frame_angle_deg=angle)
+    except (CalibrationError, ValueError, np.linalg.LinAlgError):
+        return out
+    z = np.where(np.isin(lifted.source, ["depth", "cloud"]), lifted.camera_points[:, 2], np.nan).reshape(len(xy), -1)
+    enough = np.isfinite(z).sum(axis=1) >= min_samples
+    if not enough.any():
+        return out
+    zm = np.full(len(xy), np.nan)
+    zm[enough] = np.nanmedian(z[enough], axis=1)
+    p0 = cam.unproject(xy, zm)
+    dx = np.linalg.norm(cam.unproject(xy + [1.0, 0.0], zm) - p0, axis=1)
+    dy = np.linalg.norm(cam.unproject(xy + [0.0, 1.0], zm) - p0, axis=1)
+    out = 500.0 * (dx + dy)
+    out[~(np.isfinite(out) & (out > 0))] = np.nan
+    return out
 
 
 def nms_circles(center_xy: np.ndarray, radius: np.ndarray, score: np.ndarray, *, iou: float = 0.4) -> np.ndarray:
@@ -152,7 +202,8 @@ class ScrewDetector:
         return self.ensemble.predict(self._crops(rgb, cands.center_xy, cands.radius), rmm)
 
     def detect(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
-               roi_xyxy: tuple[float, float, float, float] | None = None, keep_all: bool = False) -> Entities:
+               roi_xyxy: tuple[float, float, float, float] | None = None, keep_all: bool = False,
+               head_scale: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> Entities:
         """Screws in ``rgb`` (H, W, 3 uint8) as :class:`Screw` entities, strongest first.
 
         Args:
@@ -160,6 +211,9 @@ class ScrewDetector:
             mm_per_px: the image scale on the device (from the calibration), None when unknown.
             roi_xyxy: device region (default: ``cfg.roi_xyxy`` or automatic).
             keep_all: also return the candidates below the threshold, labelled ``artefact``.
+            head_scale: ``(centres, radii) -> (N,)`` mm per px at each accepted head (NaN: not
+                known, ``mm_per_px`` is used), e.g. :func:`head_scales` from a depth map; the head
+                type and ``radius_mm`` are read at it.
         """
         t0 = time.perf_counter()
         cands = self.candidates(rgb, mm_per_px=mm_per_px, roi_xyxy=roi_xyxy)
@@ -187,8 +241,16 @@ class ScrewDetector:
             xy[acc] = xy[acc] + again.offset[:, :2] * rr[acc, None]
             rr[acc] = rr[acc] * np.exp(np.clip(again.offset[:, 2], -0.3, 0.3))
         typer = self.typer if mm_per_px else None
+        # each head's own scale where its depth is known (a lid screw stands ~3 cm nearer the camera
+        # than the table the calibration's scale is for)
+        scale = np.full(len(xy), float(mm_per_px) if mm_per_px else np.nan)
+        if head_scale is not None and mm_per_px and len(acc):
+            h = np.asarray(head_scale(xy[acc], rr[acc]), np.float64).reshape(-1)
+            if h.shape == (len(acc),):
+                scale[acc] = np.where(np.isfinite(h) & (h > 0), h, scale[acc])
         if len(acc) and (typer is not None or self.cfg.type_views > 1):
-            types[acc] = self._head_types(rgb, xy[acc], rr[acc], mm_per_px, self.cfg.type_views, typer)
+            types[acc] = self._head_types(rgb, xy[acc], rr[acc], scale[acc] if mm_per_px else None,
+                                          self.cfg.type_views, typer)
         sel = acc
         keep = sel[nms_circles(xy[sel], rr[sel], score[sel])] if len(sel) else sel
         if keep_all:
@@ -202,14 +264,15 @@ class ScrewDetector:
             out.append(Screw(label="screw" if is_screw[i] else "artefact", score=float(score[i]),
                              center_xy=(float(xy[i, 0]), float(xy[i, 1])), radius_px=float(rr[i]),
                              head_type=name, type_score=float(types[i, k]) if typed else None,
-                             bit=bit_for(name), radius_mm=float(rr[i] * mm_per_px) if mm_per_px else None))
+                             bit=bit_for(name), radius_mm=float(rr[i] * scale[i]) if mm_per_px else None))
         self.timings = {"candidates": t1 - t0, "classify": t2 - t1, "n_candidates": float(len(cands))}
         return Entities(out)
 
-    def _head_types(self, rgb: np.ndarray, xy: np.ndarray, rr: np.ndarray, mm_per_px: float | None,
+    def _head_types(self, rgb: np.ndarray, xy: np.ndarray, rr: np.ndarray, mm_per_px: float | np.ndarray | None,
                     views: int, typer: ScrewClassifier | None) -> np.ndarray:
         """Head-type probabilities of refined circles: by the fixed-scale ``typer`` (or the ensemble
-        when None), averaged over ``views`` turned/mirrored copies of each crop (one batch).
+        when None), averaged over ``views`` turned/mirrored copies of each crop (one batch);
+        ``mm_per_px`` is the image's scale or one per circle.
         """
         n = len(xy)
         tf = [(k % 4, k >= 4) for k in range(views)]
@@ -220,14 +283,20 @@ class ScrewDetector:
             return np.ascontiguousarray(np.concatenate([np.rot90(c[:, :, ::-1] if flip else c, k, axes=(1, 2))
                                                         for k, flip in tf]))
 
-        rmm = np.tile(rr * mm_per_px, views) if mm_per_px else None
+        rmm = np.tile(rr * mm_per_px, views) if mm_per_px is not None else None
         if typer is not None:
             p = typer.predict(turned(typer.crops(rgb, xy, rr, mm_per_px)), rmm)
         else:
             p = self.ensemble.predict({s: turned(c) for s, c in self._crops(rgb, xy, rr).items()}, rmm)
         return p.type_probs.reshape(views, n, -1).mean(axis=0)
 
-    def run(self, obs: Observation) -> Entities:
-        """The pipeline's call: detect in ``obs.rgb`` with the scale from its rig."""
-        return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs))
+    def run(self, obs: Observation, cloud_obs: Observation | None = None) -> Entities:
+        """The pipeline's call: detect in ``obs.rgb`` with the scale from its rig, the head types read
+        at each head's own scale where ``obs.depth`` or ``cloud_obs`` (through the rig) gives its depth.
+        """
+        head = None
+        if obs.rig is not None and (obs.depth is not None or (cloud_obs is not None and cloud_obs.cloud is not None)):
+            def head(xy: np.ndarray, r: np.ndarray) -> np.ndarray:
+                return head_scales(obs, xy, r, cloud_obs=cloud_obs)
+        return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs), head_scale=head)
 

@@ -212,18 +212,21 @@ def crop_candidates(rgb: np.ndarray, center_xy: np.ndarray, radius: np.ndarray, 
     return out
 
 
-def crop_fixed_scale(rgb: np.ndarray, center_xy: np.ndarray, mm_per_px: float, *, window_mm: float,
+def crop_fixed_scale(rgb: np.ndarray, center_xy: np.ndarray, mm_per_px: float | np.ndarray, *, window_mm: float,
                      size: int) -> np.ndarray:
     """(N, size, size, 3) uint8 crops of ``window_mm`` x ``window_mm`` millimetres around each centre.
 
     Every crop has the same scale (``window_mm / size`` mm per crop pixel) whatever the screw's
     radius, so a recess's absolute size shows in the crop: a T8 and a T9 (2.31 and 2.50 mm point
-    to point) look the same shape and differ only there.
+    to point) look the same shape and differ only there. ``mm_per_px`` is one scale for the whole
+    image or one per centre (each head's own scale, from its height above the table).
     """
-    if not (mm_per_px and mm_per_px > 0):
-        raise ValueError(f"crop_fixed_scale: needs the image scale, found mm_per_px={mm_per_px!r}")
     n = len(np.asarray(center_xy).reshape(-1, 2))
-    half = np.full(n, window_mm / 2.0 / float(mm_per_px))
+    mpp = np.asarray(mm_per_px if mm_per_px is not None else np.nan, np.float64)
+    if mpp.ndim > 1 or (mpp.ndim == 1 and len(mpp) != n) or not (np.isfinite(mpp) & (mpp > 0)).all():
+        raise ValueError(f"crop_fixed_scale: needs the image scale (one positive value, or one per centre), "
+                         f"found mm_per_px={mm_per_px!r}")
+    half = np.broadcast_to(window_mm / 2.0 / mpp, (n,)).astype(np.float64)
     return crop_candidates(rgb, center_xy, half, size=size, margin=0.0)
 
 
