@@ -106,3 +106,53 @@ def test_cli_trains_the_type_classifier_and_collects_fixed_scale_crops(tmp_path)
     assert crops and read_image(crops[0]).shape[:2] == (32, 32)
     # a fixed window needs the scale
     assert main(["collect", str(tmp_path / "b.png"), "--out", str(tmp_path / "d"), "--window-mm", "6.4"]) != 0
+
+
+def test_screws_of_unknown_type_count_for_the_detector_not_for_the_types():
+    """UNTYPED crops (a boxed photo, a ``screw/`` folder) are screws for the detector's figures and
+    are left out of the type accuracy and the confusion matrix."""
+    from reclaim.screws.dataset import UNTYPED, CropSet
+    from reclaim.screws.train import evaluate_crops
+
+    n = 6
+    data = CropSet(np.zeros((n, 48, 48, 3), np.uint8), np.array([0, 0, 3, 3, UNTYPED, UNTYPED]),
+                   np.full(n, np.nan, np.float32), np.full((n, 3), np.nan, np.float32), np.arange(n).astype(object))
+
+    class _Says:  # artefact on the first two, T8 (index 3) on the rest, except the last: artefact
+        def predict(self, crops, radius_mm=None):
+            p = np.zeros((n, 13))
+            p[[0, 1, 5], 0] = 1.0
+            p[[2, 3, 4], 3] = 1.0
+            return Prediction(p, np.zeros((n, 3)))
+
+    r = evaluate_crops(_Says(), data, threshold=0.5)
+    assert r["type_accuracy"] == 1.0  # on the two typed screws only
+    assert r["detector_recall"] == pytest.approx(3 / 4) and r["detector_precision"] == 1.0
+    assert r["accuracy"] == pytest.approx(5 / 6)
+    assert np.array(r["confusion"]).sum() == 4
+
+
+def test_training_takes_screws_of_unknown_type(tmp_path):
+    """A crop set with UNTYPED screws trains (their loss is 'not an artefact' only) and the model
+    learns to accept them."""
+    pytest.importorskip("torch")
+    from reclaim.nn.weights import shipped
+    from reclaim.screws.classify import ScrewClassifier
+    from reclaim.screws.dataset import UNTYPED, CropSet
+    from reclaim.screws.train import train_classifier
+
+    rng = np.random.default_rng()
+    n = 128
+    yy, xx = np.mgrid[:32, :32]
+    disc = (np.hypot(xx - 15.5, yy - 15.5) < 9)[..., None]
+    images = rng.integers(90, 110, (n, 32, 32, 3)).astype(np.uint8)
+    labels = np.where(np.arange(n) % 2 == 0, UNTYPED, 0)
+    images[labels == UNTYPED] = np.where(disc, 230, images[labels == UNTYPED])
+    data = CropSet(images, labels, np.full(n, np.nan, np.float32), np.full((n, 3), np.nan, np.float32),
+                   np.arange(n).astype(object))
+    m = train_classifier(data, data, out=tmp_path / "u", size=32, epochs=3, frozen_epochs=0, batch=16,
+                         scale_dropout=0.0, init=shipped("screws"), progress=False, threads=1, lr=1e-3)
+    clf = ScrewClassifier.load(tmp_path / "u" / "model.safetensors")
+    p = clf.predict(images).screw_score
+    assert p[labels == UNTYPED].mean() > p[labels == 0].mean() + 0.3
+    assert m["detector_f1"] > 0.8

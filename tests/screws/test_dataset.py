@@ -3,7 +3,15 @@ import pytest
 
 from reclaim.errors import InputError
 from reclaim.scene import Scene, Screw
-from reclaim.screws.dataset import CLASSES, CropSet, label_candidates, read_crop_folder, write_crop_folder
+from reclaim.screws.dataset import (
+    CLASSES,
+    UNTYPED,
+    CropSet,
+    boxed_photo_crops,
+    label_candidates,
+    read_crop_folder,
+    write_crop_folder,
+)
 from reclaim.screws.propose import Candidates
 
 
@@ -47,6 +55,10 @@ def test_crop_folder_round_trip_with_scale(tmp_path):
     (tmp_path / "torx8").mkdir()
     (tmp_path / "T8" / "b.png").rename(tmp_path / "torx8" / "b.png")
     assert sorted(read_crop_folder(tmp_path, size=16).labels) == [0, 3, 12]
+    # a screw whose type nobody sorted goes into screw/: UNTYPED
+    (tmp_path / "screw").mkdir()
+    (tmp_path / "torx8" / "b.png").rename(tmp_path / "screw" / "b.png")
+    assert sorted(read_crop_folder(tmp_path, size=16).labels) == [UNTYPED, 0, 12]
     (tmp_path / "screwdriver").mkdir()
     with pytest.raises(InputError, match="screwdriver"):
         read_crop_folder(tmp_path, size=16)
@@ -100,3 +112,24 @@ def test_unscrewed_drives_give_hole_artefact_crops(tmp_path):
     near = [r for r in rows for h in holes
             if np.hypot(float(r["x"]) - h.center_xy[0], float(r["y"]) - h.center_xy[1]) < 0.5 * h.radius_px + 1]
     assert near and all(r["label"] == "artefact" for r in near)
+
+
+def test_boxed_photos_give_untyped_screw_and_artefact_crops(tmp_path):
+    """Candidates on a boxed box are UNTYPED screws, candidates far from every box artefacts, the ones
+    half over a box are left out; each box adds jittered crops of its own circle."""
+    from reclaim.eval.screws import Boxes
+    from reclaim.io.images import write_image
+
+    img = np.full((200, 300, 3), 120, np.uint8)
+    write_image(tmp_path / "p.png", img)
+
+    class _Det:
+        def candidates(self, rgb, mm_per_px=None):
+            return Candidates(np.array([[50.0, 50.0], [200.0, 100.0], [62.0, 50.0]]), np.array([10.0, 10.0, 10.0]),
+                              np.ones(3), np.array(["hough"] * 3, dtype=object))
+
+    boxes = {str(tmp_path / "p.png"): Boxes(np.array([[40.0, 40.0, 60.0, 60.0]]), np.array(["phillips"], dtype=object))}
+    cs = boxed_photo_crops(boxes, _Det(), size=24, jitter=2)
+    assert cs.images.shape == (4, 24, 24, 3)
+    assert list(cs.labels) == [UNTYPED, 0, UNTYPED, UNTYPED]
+    assert np.isnan(cs.radius_mm).all()

@@ -24,9 +24,10 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,10 +37,13 @@ from ..scene import Scene
 from .propose import Candidates, circle_iou, crop_candidates, crop_fixed_scale, find_candidates
 from .types import NAMES, head_type
 
-__all__ = ["CLASSES", "NOT_SCREW", "CropSet", "label_candidates", "read_crop_folder", "render_crop_dataset",
-           "render_type_dataset", "INDEX_FIELDS"]
+__all__ = ["CLASSES", "NOT_SCREW", "UNTYPED", "CropSet", "label_candidates", "read_crop_folder",
+           "render_crop_dataset", "render_type_dataset", "boxed_photo_crops", "INDEX_FIELDS"]
 
 NOT_SCREW = "artefact"
+#: label of a crop known to be a screw whose head type is not known (a ``screw/`` folder, a boxed
+#: photo): it trains screw against artefact, not the type
+UNTYPED = -1
 #: classifier outputs: index 0 is "not a screw", 1..12 the head types in :data:`reclaim.screws.types.NAMES`
 CLASSES: tuple[str, ...] = (NOT_SCREW, *NAMES)
 INDEX_FIELDS = ("file", "image", "x", "y", "radius", "mm_per_px", "label", "dx", "dy", "dr", "kind")
@@ -51,7 +55,7 @@ class CropSet:
 
     Attributes:
         images: (N, S, S, 3) uint8.
-        labels: (N,) int64 index into :data:`CLASSES`.
+        labels: (N,) int64 index into :data:`CLASSES`, or :data:`UNTYPED` (a screw of unknown type).
         radius_mm: (N,) float32 candidate radius in mm, NaN when the scale is unknown.
         offset: (N, 3) float32 true circle relative to the candidate ((dx, dy) / r, log(r_true / r)),
             NaN when unknown or not a screw.
@@ -77,12 +81,17 @@ class CropSet:
                          ("images", "labels", "radius_mm", "offset", "files")))
 
     def counts(self) -> dict[str, int]:
-        return {c: int((self.labels == i).sum()) for i, c in enumerate(CLASSES)}
+        out = {c: int((self.labels == i).sum()) for i, c in enumerate(CLASSES)}
+        if (self.labels == UNTYPED).any():
+            out["screw"] = int((self.labels == UNTYPED).sum())
+        return out
 
 
 def _class_index(name: str, where: str) -> int:
     if name.lower() in ("artefact", "artifact", "not_screw", "background", "no_screw"):
         return 0
+    if name.lower() in ("screw", "screws", "untyped"):
+        return UNTYPED
     try:
         return 1 + NAMES.index(head_type(name).name)
     except InputError as exc:
@@ -328,6 +337,72 @@ def render_type_dataset(seeds: Iterable[int], *, family: str = "hdd", size: int 
         names = np.array([f"{family}{seed}_{i:03d}.png" for i in range(len(lab))], dtype=object)
         parts.append(CropSet(crops, lab, (r * m).astype(np.float32), np.full((len(lab), 3), np.nan, np.float32),
                              names))
+    if not parts:
+        return CropSet(np.zeros((0, size, size, 3), np.uint8), np.zeros(0, np.int64), np.zeros(0, np.float32),
+                       np.zeros((0, 3), np.float32), np.zeros(0, dtype=object))
+    return CropSet.concat(parts)
+
+
+def boxed_photo_crops(photos: Mapping[str, Any], detector: Any, *, size: int, margin: float = 0.4,
+                      iou_pos: float = 0.5, iou_neg: float = 0.1, jitter: int = 2,
+                      mm_per_px: float | None = None, seed: int = 0, progress: bool = False) -> CropSet:
+    """Labelled candidate crops of real photos with screw boxes (type unknown), for the screw/artefact decision.
+
+    Each photo's candidates (``detector.candidates``, what inference sees) are cut as the candidate
+    classifier cuts them; a candidate whose circle overlaps a box by IoU >= ``iou_pos`` is an
+    :data:`UNTYPED` screw, one overlapping every box by less than ``iou_neg`` an ``artefact``, the
+    rest are left out (box lists are not exhaustive; a half-covering circle is neither). Each box
+    also gives ``jitter`` crops of its own circle moved as Hough's are (centre 10 % of r, radius
+    10 %). The scale is unknown (``radius_mm`` NaN) unless ``mm_per_px`` is given.
+
+    Args:
+        photos: image path -> :class:`~reclaim.eval.screws.Boxes` (e.g. ``read_yolo_folder``).
+        detector: a :class:`~reclaim.screws.ScrewDetector` (its candidate stage).
+        size: the classifier's input size (px).
+        margin: the classifier's crop margin (see :func:`~reclaim.screws.propose.crop_candidates`).
+        iou_pos: least circle IoU with a box for a screw.
+        iou_neg: an artefact overlaps every box by less.
+        jitter: extra jittered crops per box.
+        mm_per_px: the photos' scale, None when unknown.
+        seed: seed of the jitter.
+        progress: show a progress bar.
+    """
+    from ..io.images import read_image
+
+    rng = np.random.default_rng(seed)
+    parts: list[CropSet] = []
+    it = list(photos.items())
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, desc="boxed photo crops", dynamic_ncols=True)
+    for path, boxes in it:
+        rgb = read_image(path)
+        xyxy = np.asarray(boxes.xyxy, float).reshape(-1, 4)
+        bxy = (xyxy[:, :2] + xyxy[:, 2:]) / 2
+        br = (xyxy[:, 2:] - xyxy[:, :2]).mean(axis=1) / 2
+        c = detector.candidates(rgb, mm_per_px=mm_per_px)
+        xy, r = np.asarray(c.center_xy, float).reshape(-1, 2), np.asarray(c.radius, float).reshape(-1)
+        lab = np.full(len(xy), -2, np.int64)
+        if len(xy):
+            ov = circle_iou(xy, r, bxy, br).max(axis=1) if len(bxy) else np.zeros(len(xy))
+            lab[ov >= iou_pos] = UNTYPED
+            lab[ov < iou_neg] = 0
+        keep = lab > -2
+        jx = np.repeat(bxy, jitter, axis=0)
+        jr = np.repeat(br, jitter)
+        jx = jx + rng.normal(0, 0.1, jx.shape) * jr[:, None]
+        jr = jr * np.exp(rng.normal(0, 0.1, jr.shape))
+        xy = np.concatenate([xy[keep], jx])
+        r = np.concatenate([r[keep], jr])
+        lab = np.concatenate([lab[keep], np.full(len(jr), UNTYPED, np.int64)])
+        if not len(lab):
+            continue
+        crops = crop_candidates(rgb, xy, r, size=size, margin=margin)
+        stem = Path(path).stem
+        parts.append(CropSet(crops, lab, (r * mm_per_px if mm_per_px else np.full(len(r), np.nan)).astype(np.float32),
+                             np.full((len(lab), 3), np.nan, np.float32),
+                             np.array([f"{stem}_{i:03d}.png" for i in range(len(lab))], dtype=object)))
     if not parts:
         return CropSet(np.zeros((0, size, size, 3), np.uint8), np.zeros(0, np.int64), np.zeros(0, np.float32),
                        np.zeros((0, 3), np.float32), np.zeros(0, dtype=object))

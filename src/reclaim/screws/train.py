@@ -107,11 +107,12 @@ def evaluate_crops(clf: ScrewClassifier | Any, data: CropSet, *, threshold: floa
 
     Returns accuracy (13-way), the detector's F1/precision/recall at ``threshold`` (swept when
     None), type accuracy on true screws, the minimum per-class accuracy, macro F1 and the
-    confusion matrix (rows = truth, columns = prediction).
+    confusion matrix (rows = truth, columns = prediction). Screws of unknown type (:data:`UNTYPED`)
+    count for the detector (and as right in ``accuracy`` when accepted), not for the types.
     """
     pred = clf.predict(data.images, data.radius_mm)
     y = data.labels
-    is_screw = y > 0
+    is_screw = y != 0  # typed screws and screws of unknown type (UNTYPED)
     if threshold is None:
         threshold, det = sweep_threshold(pred.screw_score, is_screw)
     else:
@@ -119,15 +120,19 @@ def evaluate_crops(clf: ScrewClassifier | Any, data: CropSet, *, threshold: floa
     yhat = np.where(pred.screw_score >= threshold, 1 + pred.type_probs.argmax(axis=1), 0)
     K = len(CLASSES)
     cm = np.zeros((K, K), np.int64)
-    np.add.at(cm, (y, yhat), 1)
+    typed = y >= 0
+    np.add.at(cm, (y[typed], yhat[typed]), 1)
+    is_typed_screw = y > 0
     per_class = {CLASSES[k]: float(cm[k, k] / cm[k].sum()) for k in range(K) if cm[k].sum()}
     f1s = []
     for k in range(K):
         tp, fp, fn = cm[k, k], cm[:, k].sum() - cm[k, k], cm[k].sum() - cm[k, k]
         if cm[k].sum():
             f1s.append(2 * tp / max(2 * tp + fp + fn, 1))
-    type_acc = float((pred.type_probs.argmax(axis=1)[is_screw] + 1 == y[is_screw]).mean()) if is_screw.any() else 0.0
-    return {"n": int(len(y)), "accuracy": float((yhat == y).mean()), "threshold": threshold,
+    type_acc = (float((pred.type_probs.argmax(axis=1)[is_typed_screw] + 1 == y[is_typed_screw]).mean())
+                if is_typed_screw.any() else 0.0)
+    right = np.where(typed, yhat == y, yhat > 0)
+    return {"n": int(len(y)), "accuracy": float(right.mean()), "threshold": threshold,
             "detector_f1": det["f1"], "detector_precision": det["precision"], "detector_recall": det["recall"],
             "type_accuracy": type_acc, "min_class_accuracy": min(per_class.values()) if per_class else 0.0,
             "macro_f1": float(np.mean(f1s)) if f1s else 0.0, "per_class_accuracy": per_class,
@@ -192,7 +197,7 @@ def train_classifier(train: CropSet, val: CropSet, *, out: str | Path, size: int
 
         init_from(model, init, "screw classifier")
     model = model.to(memory_format=torch.channels_last)
-    counts = np.bincount(train.labels, minlength=len(CLASSES)).astype(float)
+    counts = np.bincount(train.labels[train.labels >= 0], minlength=len(CLASSES)).astype(float)
     w = np.where(counts > 0, (counts.sum() / np.maximum(counts, 1)) ** 0.5, 0.0)
     class_w = torch.tensor(w / w[counts > 0].mean(), dtype=torch.float32)
     photometric = _photometric()
@@ -203,10 +208,15 @@ def train_classifier(train: CropSet, val: CropSet, *, out: str | Path, size: int
             if isinstance(mod, torch.nn.BatchNorm2d) and not any(p.requires_grad for p in mod.parameters()):
                 mod.eval()
         logits, poff = m(x, rmm)
-        ce = torch.nn.functional.cross_entropy(logits, y, weight=class_w, label_smoothing=0.05)
+        typed = y >= 0
+        ce = (torch.nn.functional.cross_entropy(logits[typed], y[typed], weight=class_w, label_smoothing=0.05)
+              if typed.any() else logits.sum() * 0)
+        if not typed.all():  # a screw of unknown type: only "not an artefact", -log(1 - p(artefact))
+            lp = torch.log_softmax(logits[~typed], dim=1)
+            ce = ce * typed.float().mean() + (-torch.logsumexp(lp[:, 1:], dim=1)).sum() / len(y)
         ok = torch.isfinite(off[:, 0])
         reg = torch.nn.functional.smooth_l1_loss(poff[ok], off[ok], beta=0.05) if ok.any() else logits.sum() * 0
-        acc = (logits.argmax(1) == y).float().mean()
+        acc = torch.where(typed, logits.argmax(1) == y, logits.argmax(1) > 0).float().mean()
         return ce + offset_weight * reg, {"ce": float(ce.detach()), "reg": float(reg.detach()), "acc": float(acc)}
 
     def evaluate(m, epoch):
