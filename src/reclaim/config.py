@@ -159,6 +159,10 @@ class ScrewConfig(BlockConfig):
         "the candidate classifier's type")
     type_weights: str | None = Field(
         None, description="fixed-scale head-type classifier weights; None = shipped (screw_types) when present")
+    head_height_mm: float = Field(
+        20.0, ge=0, le=500, description="height of the screw heads above the table assumed for their scale when "
+        "the scale comes from the rig and no depth map or cloud gives each head's own (a 3.5-inch drive's heads "
+        "stand 10-30 mm up); a scale given by hand (--mm-per-px) is taken as the heads' own")
     refine_passes: int = Field(
         2, ge=1, le=4, description="classifier passes: later ones re-crop accepted screws on their refined circles")
     candidates: Literal["hough", "heatmap", "fused"] = Field(

@@ -52,14 +52,23 @@ def _scale(mm_per_px: float | None, rig_obj, image_path: Path) -> float | None:
     return rig_mm_per_px(Observation(rgb=None, rig=rig_obj, source={"image": str(image_path)}))
 
 
-def _head_scale(rgb, depth: Path | None, rig_obj, image_path: Path):
-    """``(centres, radii) -> mm/px`` at each head from a depth map aligned with the image, or None."""
-    if depth is None:
-        return None
+def _head_scale(rgb, depth: Path | None, rig_obj, image_path: Path, head_height_mm: float):
+    """``(centres, radii) -> mm/px`` at each head: from a depth map aligned with the image, else (with a
+    rig) on a plane ``head_height_mm`` above the table; None without a rig (a scale by hand is the heads').
+    """
+    import numpy as np
+
     from ..errors import InputError
     from ..io.images import read_depth
     from ..scene import Observation
-    from ..screws.detector import head_scales
+    from ..screws.detector import head_scales, rig_mm_per_px
+
+    if depth is None:
+        if rig_obj is None:
+            return None
+        at = rig_mm_per_px(Observation(rgb=None, rig=rig_obj, source={"image": str(image_path)}),
+                           height_m=head_height_mm / 1000.0)
+        return None if at is None else (lambda xy, r: np.full(len(xy), at))
 
     if rig_obj is None:
         raise InputError("--depth needs --rig (the camera that turns depth into a scale)", path=depth)
@@ -117,7 +126,8 @@ def detect_cmd(
     det = ScrewDetector(cfg)
     rig_obj = _rig(rig)
     scale = _scale(mm_per_px, rig_obj, image)
-    head = _head_scale(rgb, depth, rig_obj, image)
+    head = _head_scale(rgb, None if mm_per_px is not None and depth is None else depth,
+                       None if mm_per_px is not None and depth is None else rig_obj, image, cfg.head_height_mm)
     if scale is None:
         typer.echo(f"{image}: no image scale (give --mm-per-px or --rig): head sizes are read from the crop "
                    "alone and are often one size off", err=True)

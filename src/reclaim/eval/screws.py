@@ -236,13 +236,14 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
 
     With ``use_scale`` the detector has the table-plane scale, as from a calibration; with
     ``use_depth`` as well, head types are read at each head's own scale from the render's (noisy)
-    depth map, as the pipeline does with a depth map or cloud (:func:`~reclaim.screws.detector.head_scales`).
+    depth map, as the pipeline does with a depth map or cloud (:func:`~reclaim.screws.detector.head_scales`);
+    without it, at the scale ``head_height_mm`` above the table (the detector's config).
 
     Returns AP50 of screw detection (class-agnostic), mean IoU of the matched detections, type
     accuracy on the detected screws, the candidates' recall and mean IoU, the thesis' pipeline
     accuracy, the per-type AP, and the precision-recall curves.
     """
-    from ..screws.detector import head_scales
+    from ..screws.detector import head_scales, rig_mm_per_px
     from ..screws.types import head_type
     from ..synth import render_scene
 
@@ -270,6 +271,11 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
         if use_scale and use_depth and obs.depth is not None:
             def head(xy: np.ndarray, r: np.ndarray, obs: Any = obs) -> np.ndarray:
                 return head_scales(obs, xy, r)
+        elif use_scale:  # no depth: the heads assumed head_height_mm above the table, as the detector does
+            at = rig_mm_per_px(obs, height_m=float(getattr(detector.cfg, "head_height_mm", 0.0)) / 1000.0) or mpp
+
+            def head(xy: np.ndarray, r: np.ndarray, at: float = at) -> np.ndarray:
+                return np.full(len(xy), at)
         screws = detector.detect(obs.rgb, mm_per_px=mpp, head_scale=head)
         p = Boxes.from_screws(screws)
         p.labels = np.array([head_type(x).name if x != "screw" else x for x in p.labels], dtype=object)

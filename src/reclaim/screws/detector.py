@@ -26,15 +26,18 @@ from .types import NAMES, bit_for
 __all__ = ["ScrewDetector", "rig_mm_per_px", "head_scales", "nms_circles"]
 
 
-def rig_mm_per_px(obs: Observation) -> float | None:
-    """Millimetres per pixel on the table plane for the observation's RGB camera, None when unknown.
+def rig_mm_per_px(obs: Observation, *, height_m: float = 0.0) -> float | None:
+    """Millimetres per pixel on the table plane (or ``height_m`` above it) for the observation's RGB
+    camera, None when unknown.
 
     From the camera's focal length and its distance to the world's z = 0 plane (the table) along
     the optical axis; synthetic observations also carry it in their metadata.
     """
     meta = obs.meta or {}
     if meta.get("mm_per_px_table"):
-        return float(meta["mm_per_px_table"])
+        cam_h = float(meta.get("camera_height_m") or 0.0)
+        shrink = (cam_h - height_m) / cam_h if height_m and cam_h > height_m else 1.0
+        return float(meta["mm_per_px_table"]) * shrink
     rig = obs.rig
     if rig is None or rig.rgb_camera not in rig.cameras:
         return None
@@ -46,7 +49,7 @@ def rig_mm_per_px(obs: Observation) -> float | None:
         W, H = cam.image_size if getattr(cam, "image_size", None) else (None, None)
         u, v = ((W - 1) / 2, (H - 1) / 2) if W else (cam.K[0, 2], cam.K[1, 2])
         xyz = proj.lift(np.array([[u, v], [u + 1, v]]), rig.rgb_camera, angle_deg=float(obs.table_angle_deg or 0.0),
-                        plane_height_m=0.0).points
+                        plane_height_m=float(height_m)).points
         d = float(np.linalg.norm(xyz[1] - xyz[0])) * 1000.0
         return d if np.isfinite(d) and d > 0 else None
     except (CalibrationError, ValueError, np.linalg.LinAlgError):  # a rig that cannot say its scale: go on
@@ -292,11 +295,17 @@ class ScrewDetector:
 
     def run(self, obs: Observation, cloud_obs: Observation | None = None) -> Entities:
         """The pipeline's call: detect in ``obs.rgb`` with the scale from its rig, the head types read
-        at each head's own scale where ``obs.depth`` or ``cloud_obs`` (through the rig) gives its depth.
+        at each head's own scale where ``obs.depth`` or ``cloud_obs`` (through the rig) gives its depth,
+        elsewhere at the scale ``head_height_mm`` above the table.
         """
-        head = None
-        if obs.rig is not None and (obs.depth is not None or (cloud_obs is not None and cloud_obs.cloud is not None)):
-            def head(xy: np.ndarray, r: np.ndarray) -> np.ndarray:
-                return head_scales(obs, xy, r, cloud_obs=cloud_obs)
-        return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs), head_scale=head)
+        table = rig_mm_per_px(obs)
+        fallback = rig_mm_per_px(obs, height_m=self.cfg.head_height_mm / 1000.0) or table
+        has_depth = obs.depth is not None or (cloud_obs is not None and cloud_obs.cloud is not None)
+
+        def head(xy: np.ndarray, r: np.ndarray) -> np.ndarray:
+            h = head_scales(obs, xy, r, cloud_obs=cloud_obs) if has_depth and obs.rig is not None \
+                else np.full(len(xy), np.nan)
+            return np.where(np.isfinite(h), h, fallback if fallback else np.nan)
+
+        return self.detect(obs.rgb, mm_per_px=table, head_scale=head)
 
