@@ -26,12 +26,13 @@ def test_shipped_model_on_fresh_drives(detector):
     r = evaluate_synthetic(detector, _fresh_seeds(6))
     if r["screws"] == 0:
         pytest.skip("no visible screws in these renders")
-    # measured on three sets of 20 drives: candidate recall 0.96-1.0, AP50 0.97-0.999, drive
-    # 0.99-1.0, type 0.88-1.0 (the fixed-scale type classifier), IoU 0.90-0.91; six drives vary more
+    # measured on three sets of 20 drives: candidate recall 0.96-1.0, AP50 0.97-0.99, drive 1.0,
+    # type 0.93-0.98 (the fixed-scale type classifier at each head's scale from the rendered depth),
+    # IoU 0.90-0.91; six drives vary more
     assert r["candidate_recall"] >= 0.70
     assert r["ap50"] >= 0.70
     assert r["drive_accuracy"] >= 0.70
-    assert r["type_accuracy"] >= 0.60  # sizes within a drive are the weak part (T8 taken for T9)
+    assert r["type_accuracy"] >= 0.75  # sizes within a drive are the weak part (T8 taken for T9)
     assert r["mean_iou_detections"] > 0.80
 
 
