@@ -220,7 +220,11 @@ class Projector:
         Pc = _apply(M, C)
         Pc = Pc[np.isfinite(Pc).all(axis=1) & (Pc[:, 2] > 0)]
         px = cam.project(Pc)
-        good = cam.in_image(px)
+        q = uv[todo]
+        lo, hi = np.nanmin(q, axis=0) - max_px, np.nanmax(q, axis=0) + max_px
+        # only the points near the queried pixels go into the tree (a few screws: a few hundred
+        # points of 150,000)
+        good = cam.in_image(px) & (px >= lo).all(axis=1) & (px <= hi).all(axis=1)
         Pc, px = Pc[good], px[good]
         if len(Pc) == 0:
             return z, src
