@@ -9,7 +9,7 @@ scaled with it.
 Vocabulary (arguments are entity ids):
 
 ``screw_fastens(screw, part)``
-    the ring around the screw head (radius r .. r + margin) lies mostly (>= 50 %) on ``part``;
+    the ring around the screw head (radius 1.1 r .. 1.1 r + margin) lies mostly (>= 50 %) on ``part``;
     of several parts (overlapping masks), the smallest: the one lying on the others.
 ``wire_on(wire, part)``
     at least 30 % of the wire's skeleton points lie on ``part`` (its filled outline grown by the
@@ -190,7 +190,9 @@ def _screw_fastens(screws: list[Screw], masks: _Masks, cfg: RelationsConfig) -> 
         if s.label == "artefact":
             continue
         r = max(float(s.radius_px), 1.0)
-        pts = _ring(s.center_xy, r * 1.05, r * 1.05 + max(cfg.fastens_margin_px, 2.0 / masks.scale))
+        # the ring starts 10 % outside the found radius: refined radii are ~5 % off (sd), and a ring on
+        # the head's own edge falls into the hole the head leaves in the part's mask
+        pts = _ring(s.center_xy, r * 1.1, r * 1.1 + max(cfg.fastens_margin_px, 2.0 / masks.scale))
         # visible masks do not overlap, so at most one part covers most of the ring; where found masks
         # overlap (a head-contacts mask inside a bay mask), the smaller part is the one lying on the
         # other, the one the screw holds down
