@@ -255,8 +255,8 @@ def evaluate(
     out: Annotated[Path, typer.Option("--out", help="folder of the figures")] = Path("out/eval_screws"),
     weights: Annotated[list[Path] | None, typer.Option("--weights", help="ensemble member (repeatable)")] = None,
     no_scale: Annotated[bool, typer.Option("--no-scale", help="hide the image scale from the classifier")] = False,
-    no_depth: Annotated[bool, typer.Option("--no-depth", help="read head types at the table-plane scale, "
-                                           "not at each head's scale from the rendered depth")] = False,
+    no_depth: Annotated[bool, typer.Option("--no-depth", help="read head types at the scale head_height_mm above "
+                                           "the table, not at each head's scale from the rendered depth")] = False,
     size: Annotated[str, typer.Option(help="render size WIDTHxHEIGHT")] = "1382x986",
     as_json: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
