@@ -113,13 +113,16 @@ def test_pipeline_reads_head_types_at_each_heads_scale_from_the_cloud():
     rng = np.random.default_rng(_fresh_seeds(1)[0])
     for _ in range(10):
         looks, truth = render_scene(rng, "hdd", stage="lid_on", sensor="thesis", n_points=60_000)
+        table = truth.metadata["mm_per_px_table"]
+        heads = np.array([s.radius_mm / s.radius_px for s in truth.screws if s.label == "screw"]) / table
+        if len(heads) < 3 or np.median(heads) > 0.985:  # a low (2.5-inch) drive: heads near the table
+            continue
         rep = est.analyze(looks)
         screws = [s for s in rep.scene.screws if s.label == "screw" and s.radius_mm]
         if len(screws) >= 3:
             break
     else:
-        pytest.skip("no closed drive with 3 screws found in 10 renders")
-    table = truth.metadata["mm_per_px_table"]
+        pytest.skip("no tall closed drive with 3 screws found in 10 renders")
     ratio = np.array([s.radius_mm / s.radius_px for s in screws]) / table
-    assert np.median(ratio) < 0.985
+    assert np.median(ratio) == pytest.approx(np.median(heads), abs=0.005)  # not 1.0: the table's scale
     assert (ratio > 0.9).all() and (ratio <= 1.0 + 1e-6).all()

@@ -53,30 +53,26 @@ def _scale(mm_per_px: float | None, rig_obj, image_path: Path) -> float | None:
 
 
 def _head_scale(rgb, depth: Path | None, rig_obj, image_path: Path, head_height_mm: float):
-    """``(centres, radii) -> mm/px`` at each head: from a depth map aligned with the image, else (with a
-    rig) on a plane ``head_height_mm`` above the table; None without a rig (a scale by hand is the heads').
+    """Each head's scale (see :func:`~reclaim.screws.detector.head_scale_fn`): from a depth map aligned
+    with the image, else on a plane ``head_height_mm`` above the table; None without a rig.
     """
-    import numpy as np
-
     from ..errors import InputError
     from ..io.images import read_depth
     from ..scene import Observation
-    from ..screws.detector import head_scales, rig_mm_per_px
-
-    if depth is None:
-        if rig_obj is None:
-            return None
-        at = rig_mm_per_px(Observation(rgb=None, rig=rig_obj, source={"image": str(image_path)}),
-                           height_m=head_height_mm / 1000.0)
-        return None if at is None else (lambda xy, r: np.full(len(xy), at))
+    from ..screws.detector import head_scale_fn
 
     if rig_obj is None:
-        raise InputError("--depth needs --rig (the camera that turns depth into a scale)", path=depth)
-    dmap = read_depth(depth)
-    if dmap.shape != rgb.shape[:2]:
-        raise InputError(f"expected a depth map of the image's size {rgb.shape[:2]}, found {dmap.shape}", path=depth)
-    obs = Observation(rgb=rgb, depth=dmap, rig=rig_obj, source={"image": str(image_path), "depth": str(depth)})
-    return lambda xy, r: head_scales(obs, xy, r)
+        if depth is not None:
+            raise InputError("--depth needs --rig (the camera that turns depth into a scale)", path=depth)
+        return None
+    dmap = None
+    if depth is not None:
+        dmap = read_depth(depth)
+        if dmap.shape != rgb.shape[:2]:
+            raise InputError(f"expected a depth map of the image's size {rgb.shape[:2]}, found {dmap.shape}",
+                             path=depth)
+    obs = Observation(rgb=rgb, depth=dmap, rig=rig_obj, source={"image": str(image_path)})
+    return head_scale_fn(obs, head_height_mm=head_height_mm)
 
 
 def screw_json(screw) -> dict:
@@ -126,8 +122,9 @@ def detect_cmd(
     det = ScrewDetector(cfg)
     rig_obj = _rig(rig)
     scale = _scale(mm_per_px, rig_obj, image)
-    head = _head_scale(rgb, None if mm_per_px is not None and depth is None else depth,
-                       None if mm_per_px is not None and depth is None else rig_obj, image, cfg.head_height_mm)
+    # a scale given by hand is the heads' own, unless a depth map measures each head
+    head = None if mm_per_px is not None and depth is None else _head_scale(rgb, depth, rig_obj, image,
+                                                                             cfg.head_height_mm)
     if scale is None:
         typer.echo(f"{image}: no image scale (give --mm-per-px or --rig): head sizes are read from the crop "
                    "alone and are often one size off", err=True)

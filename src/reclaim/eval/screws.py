@@ -243,7 +243,7 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
     accuracy on the detected screws, the candidates' recall and mean IoU, the thesis' pipeline
     accuracy, the per-type AP, and the precision-recall curves.
     """
-    from ..screws.detector import head_scales, rig_mm_per_px
+    from ..screws.detector import head_scale_fn
     from ..screws.types import head_type
     from ..synth import render_scene
 
@@ -267,15 +267,8 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
         hits, n_gt = hits + h, n_gt + n
         if h:
             c_iou.append(mi * h)
-        head = None
-        if use_scale and use_depth and obs.depth is not None:
-            def head(xy: np.ndarray, r: np.ndarray, obs: Any = obs) -> np.ndarray:
-                return head_scales(obs, xy, r)
-        elif use_scale:  # no depth: the heads assumed head_height_mm above the table, as the detector does
-            at = rig_mm_per_px(obs, height_m=float(getattr(detector.cfg, "head_height_mm", 0.0)) / 1000.0) or mpp
-
-            def head(xy: np.ndarray, r: np.ndarray, at: float = at) -> np.ndarray:
-                return np.full(len(xy), at)
+        head = head_scale_fn(obs, head_height_mm=float(getattr(detector.cfg, "head_height_mm", 0.0)),
+                             use_depth=use_depth) if use_scale else None
         screws = detector.detect(obs.rgb, mm_per_px=mpp, head_scale=head)
         p = Boxes.from_screws(screws)
         p.labels = np.array([head_type(x).name if x != "screw" else x for x in p.labels], dtype=object)

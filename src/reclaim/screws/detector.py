@@ -23,7 +23,7 @@ from .classify import Ensemble, Prediction, ScrewClassifier
 from .propose import Candidates, circle_iou, crop_candidates, find_candidates, merge_candidates
 from .types import NAMES, bit_for
 
-__all__ = ["ScrewDetector", "rig_mm_per_px", "head_scales", "nms_circles"]
+__all__ = ["ScrewDetector", "rig_mm_per_px", "head_scales", "head_scale_fn", "nms_circles"]
 
 
 def rig_mm_per_px(obs: Observation, *, height_m: float = 0.0) -> float | None:
@@ -103,6 +103,26 @@ def head_scales(obs: Observation, center_xy: np.ndarray, radius_px: np.ndarray, 
     out = 500.0 * (dx + dy)
     out[~(np.isfinite(out) & (out > 0))] = np.nan
     return out
+
+
+def head_scale_fn(obs: Observation, *, cloud_obs: Observation | None = None, head_height_mm: float = 0.0,
+                  use_depth: bool = True) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """``(centres, radii) -> (N,)`` mm per px at each head, for :meth:`ScrewDetector.detect`'s ``head_scale``.
+
+    Each head's own scale from ``obs.depth`` or ``cloud_obs`` (:func:`head_scales`, with
+    ``use_depth``); where that is unknown, the rig's scale on a plane ``head_height_mm`` above the
+    table (NaN without a rig: the detector then keeps the image's scale).
+    """
+    at = rig_mm_per_px(obs, height_m=head_height_mm / 1000.0)
+    fallback = np.nan if at is None else at
+    has_depth = use_depth and obs.rig is not None and (
+        obs.depth is not None or (cloud_obs is not None and cloud_obs.cloud is not None))
+
+    def head(xy: np.ndarray, r: np.ndarray) -> np.ndarray:
+        h = head_scales(obs, xy, r, cloud_obs=cloud_obs) if has_depth else np.full(len(xy), np.nan)
+        return np.where(np.isfinite(h), h, fallback)
+
+    return head
 
 
 def nms_circles(center_xy: np.ndarray, radius: np.ndarray, score: np.ndarray, *, iou: float = 0.4) -> np.ndarray:
@@ -249,8 +269,9 @@ class ScrewDetector:
         scale = np.full(len(xy), float(mm_per_px) if mm_per_px else np.nan)
         if head_scale is not None and mm_per_px and len(acc):
             h = np.asarray(head_scale(xy[acc], rr[acc]), np.float64).reshape(-1)
-            if h.shape == (len(acc),):
-                scale[acc] = np.where(np.isfinite(h) & (h > 0), h, scale[acc])
+            if h.shape != (len(acc),):
+                raise ValueError(f"head_scale: expected one scale per accepted screw ({len(acc)}), found {h.shape}")
+            scale[acc] = np.where(np.isfinite(h) & (h > 0), h, scale[acc])
         if len(acc) and (typer is not None or self.cfg.type_views > 1):
             types[acc] = self._head_types(rgb, xy[acc], rr[acc], scale[acc] if mm_per_px else None,
                                           self.cfg.type_views, typer)
@@ -298,14 +319,6 @@ class ScrewDetector:
         at each head's own scale where ``obs.depth`` or ``cloud_obs`` (through the rig) gives its depth,
         elsewhere at the scale ``head_height_mm`` above the table.
         """
-        table = rig_mm_per_px(obs)
-        fallback = rig_mm_per_px(obs, height_m=self.cfg.head_height_mm / 1000.0) or table
-        has_depth = obs.depth is not None or (cloud_obs is not None and cloud_obs.cloud is not None)
-
-        def head(xy: np.ndarray, r: np.ndarray) -> np.ndarray:
-            h = head_scales(obs, xy, r, cloud_obs=cloud_obs) if has_depth and obs.rig is not None \
-                else np.full(len(xy), np.nan)
-            return np.where(np.isfinite(h), h, fallback if fallback else np.nan)
-
-        return self.detect(obs.rgb, mm_per_px=table, head_scale=head)
+        head = head_scale_fn(obs, cloud_obs=cloud_obs, head_height_mm=self.cfg.head_height_mm)
+        return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs), head_scale=head)
 
