@@ -192,9 +192,9 @@ class WireConfig(BlockConfig):
     """Wire segmentation (UNet) and wire segments / cut points."""
 
     enabled: bool = Field(True, description="run the wire block")
-    work_long_side: int = Field(
-        640, ge=32, description="working scale: the image is resized so its longer side has this many pixels "
-        "(the scale the shipped model was trained at, ~3.4 px/mm for a drive filling the frame)")
+    work_long_side: int | None = Field(
+        None, ge=32, description="working scale: the image is resized so its longer side has this many pixels; "
+        "None = the scale the model was trained at (its card's input.work_long_side, else 640)")
     work_scale: float | None = Field(
         None, gt=0, description="explicit resize factor to the working scale (overrides work_long_side)")
     tile_size: int = Field(640, ge=64, description="tile side at the working scale (px; padded to a multiple of 32)")
@@ -212,6 +212,9 @@ class GapConfig(BlockConfig):
     enabled: bool = Field(True, description="run the gap block")
     roi: list[float] | None = Field(None, description="passthrough [x0, x1, y0, y1, z0, z1] (m); None = automatic")
     auto_roi: bool = Field(True, description="find the device footprint automatically when roi is None")
+    rig_table: bool = Field(
+        True, description="automatic ROI of a calibrated observation: the table is the rig's world plane z = 0 "
+        "(the device is what stands above it); False = find the table in the cloud's depths")
     voxel_size_m: float | None = Field(
         0.001, gt=0, description="working voxel size (m): SOR, threshold and clustering run on voxel centroids, "
         "every input point keeps its voxel's label; None = every point (slow on dense clouds)")
@@ -248,6 +251,9 @@ class GapConfig(BlockConfig):
     local_min_volume_cm3: float = Field(
         2.0, ge=0, description="local surface: smallest gap kept (inside corners the disc cannot reach make "
         "slivers of up to ~2 cm3)")
+    local_max_volume_cm3: float = Field(
+        150.0, gt=0, description="local surface: largest gap kept (the closing bridges only narrow cavities, so a "
+        "large one is a long moat, e.g. around a platter, not the whole interior)")
     surface_band_m: float = Field(0.005, gt=0, description="width of the rim band that gives the surface plane (m)")
     roi_margin_m: float = Field(0.002, ge=0, description="automatic ROI: shrink the device footprint by this (m)")
     clustering: Literal["dbscan", "hdbscan", "kmeans"] = Field("dbscan", description="clustering of gap points")

@@ -8,7 +8,7 @@ import pytest
 from reclaim.errors import InputError
 from reclaim.gaps.cluster import cluster_points
 from reclaim.gaps.denoise import statistical_outlier_mask, voxel_downsample
-from reclaim.gaps.roi import auto_roi, axis_spec, passthrough
+from reclaim.gaps.roi import auto_roi, axis_spec, passthrough, table_roi
 from reclaim.gaps.threshold import depth_threshold, fit_surface
 from reclaim.gaps.volume import corrected_hull, integrated_volume, lever_affordance
 
@@ -46,9 +46,39 @@ def test_auto_roi_finds_the_rotated_device_and_leaves_the_table_out():
     assert roi.mask[sc.labels > 0].mean() > 0.99
     assert np.mean(np.abs(inside[:, 2] - sc.surface_level_m) < 0.002) > 0.7
     assert 0.14 < roi.limits[1] - roi.limits[0] < 0.17
-    # a cloud of the device alone: no table, everything kept
+    # a cloud of the device alone: no table; everything kept but a band along the edge of the view
     alone = auto_roi(inside)
-    assert alone.mask.all() and alone.table_depth is None and alone.warnings
+    assert alone.no_table and alone.table_depth is None and alone.warnings
+    assert 0.85 < alone.mask.mean() < 1.0
+    ab = inside[:, :2]
+    edge = ((ab[:, 0] - ab[:, 0].min() < 0.001) | (ab[:, 0].max() - ab[:, 0] < 0.001)
+            | (ab[:, 1] - ab[:, 1].min() < 0.001) | (ab[:, 1].max() - ab[:, 1] < 0.001))
+    assert edge.any() and not alone.mask[edge].any()
+
+
+def test_table_roi_with_the_table_known_keeps_a_thin_device_and_drops_the_table():
+    sc = half_cloud(7302)
+    heights = sc.table_level_m - sc.points[:, 2]  # camera frame, z down to the table
+    roi = table_roi(sc.points, heights, depth_axis="z")
+    assert not roi.no_table
+    assert roi.mask[sc.labels > 0].mean() > 0.99
+    assert not roi.mask[heights < 0.0015].any()  # no table point
+    inside = sc.points[roi.mask]
+    assert 0.14 < roi.limits[1] - roi.limits[0] < 0.17
+    # the same device 6 mm high (a thin 2.5" bay): the cloud's own depths cannot tell it from
+    # the table, the known table can
+    thin = sc.points.copy()
+    top = heights > 0.004
+    thin[top, 2] += 0.9 * (heights[top] - 0.004)  # squash everything above 4 mm to 10 %: 6 mm high
+    h_thin = sc.table_level_m - thin[:, 2]
+    assert auto_roi(thin).table_depth is None
+    roi_thin = table_roi(thin, h_thin, depth_axis="z")
+    assert roi_thin.mask[sc.labels > 0].mean() > 0.99 and not roi_thin.mask[h_thin < 0.0015].any()
+    # the device alone (it fills the view): flagged, and the edge of the view left out
+    alone = table_roi(inside, heights[roi.mask], depth_axis="z")
+    assert alone.no_table and 0.85 < alone.mask.mean() < 1.0
+    with pytest.raises(InputError, match="heights"):
+        table_roi(sc.points, heights[:-1])
 
 
 def test_voxel_downsample_centroids_and_inverse():

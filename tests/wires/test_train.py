@@ -80,3 +80,23 @@ def test_fine_tune_rejects_foreign_weights(data, tmp_path):
     with pytest.raises((InputError, ModelError), match="screws|not a wire UNet|architecture"):
         train_wires(data, tmp_path / "ft", epochs=1, steps_per_epoch=1, batch_size=1, crop=64, val_scenes=0,
                     progress=False, init=foreign)
+
+
+def test_working_scale_follows_the_model_card(data, tmp_path):
+    """A model trained at another working scale is run at that scale unless the config says otherwise."""
+    pytest.importorskip("torch")
+    from reclaim.config import WireConfig
+    from reclaim.wires import WireSegmenter
+    from reclaim.wires.train import train_wires
+
+    r = train_wires(data, tmp_path / "m", epochs=1, steps_per_epoch=1, batch_size=1, crop=64, val_scenes=0,
+                    progress=False, decoder_channels=(32, 24, 16, 16, 8), work_long_side=96)
+    seg = WireSegmenter(WireConfig(weights=r["weights"]), threads=1)
+    assert seg.card["input"]["work_long_side"] == 96 and seg.work_long_side == 96
+    seen = []
+    seg._predict_tile = lambda tile: (seen.append(tile.shape), np.zeros(tile.shape[:2], np.float32))[1]
+    seg.predict_mask(np.zeros((300, 400, 3), np.uint8))
+    assert max(seen[0][:2]) <= 96 + 32  # the 96 px working image (padded to a multiple of 32)
+    assert WireSegmenter(WireConfig(weights=r["weights"], work_long_side=128), threads=1).work_long_side == 128
+    shipped = WireSegmenter(threads=1)
+    assert shipped.work_long_side == shipped.card["input"]["work_long_side"]

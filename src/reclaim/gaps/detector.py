@@ -96,6 +96,7 @@ class GapResult:
         timings: seconds per stage and ``total``.
         surface_mode: ``plane`` (the thesis' surface) or ``local`` (the local surface of a
             multi-level device).
+        no_table: the automatic region found no table around the device (it fills the view).
     """
 
     gaps: Entities
@@ -120,6 +121,7 @@ class GapResult:
     warnings: tuple[str, ...] = ()
     timings: dict[str, float] = field(default_factory=dict)
     surface_mode: str = "plane"
+    no_table: bool = False
 
     def __len__(self) -> int:
         return len(self.gaps)
@@ -142,6 +144,7 @@ class GapResult:
             "tilt_deg": self.tilt_deg, "sor_k": self.sor_k,
             "skipped": [s.to_dict() for s in self.skipped], "warnings": list(self.warnings),
             "timings": {k: float(v) for k, v in self.timings.items()}, "surface_mode": self.surface_mode,
+            "no_table": self.no_table,
         }
 
 
@@ -182,8 +185,12 @@ class GapDetector:
         finds a "gap" above the volume filter (the whole interior of a multi-level device below
         its rim) or one whose opening is wider than ``level_area_cm2`` (a platter below the rim),
         the gaps are measured again against the local surface
-        (:class:`~reclaim.gaps.surface.LocalSurface`). (Also trying it when the plane finds
-        nothing put gaps in the wrong places on drives that fill the image.)
+        (:class:`~reclaim.gaps.surface.LocalSurface`). So it is when the plane finds nothing on a
+        device that fills the view (the region found no table around it): there the "rim band"
+        is the edge of the view, not a rim.
+
+        An Observation with a rig gives the table plane (the world's z = 0) to the automatic
+        region (:func:`~reclaim.gaps.roi.table_roi`, ``GapConfig.rig_table``).
         """
         mode = self.config.surface
         res = self._detect(cloud, local=mode == "local")
@@ -192,10 +199,14 @@ class GapDetector:
         too_big = any(s.volume_cm3 is not None and s.volume_cm3 > self.config.max_volume_cm3 for s in res.skipped)
         plane_ab = list(axis_spec(self.config.depth_axis).plane)
         wide = any(_opening_area_cm2(g, plane_ab) > self.config.level_area_cm2 for g in res.gaps)
-        if too_big or wide:
+        # a device filling the view (no table around it, no rim band at its edge) is an opened
+        # device seen close up: when the plane finds nothing there, its levels need the local surface
+        close_up = res.no_table and not res.gaps
+        if too_big or wide or close_up:
             local = self._detect(cloud, local=True)
             why = (f"made its interior one gap above {self.config.max_volume_cm3:g} cm3" if too_big else
-                   f"made a lower level one gap wider than {self.config.level_area_cm2:g} cm2")
+                   f"made a lower level one gap wider than {self.config.level_area_cm2:g} cm2" if wide else
+                   "found nothing on a device that fills the view")
             note = f"multi-level device: the plane surface {why}; gaps measured against the local surface"
             return dataclasses.replace(local, warnings=(*local.warnings, note), surface_mode="local")
         return dataclasses.replace(res, surface_mode="plane")
@@ -240,12 +251,15 @@ class GapDetector:
             warnings.append(f"only {len(P)} valid points (< {cfg.min_points}): no gaps")
             return finish()
 
-        # 1. passthrough ROI
+        # 1. passthrough ROI (the table from the rig where the observation has one)
+        heights = _table_heights(cloud, P, warnings) if cfg.rig_table and cfg.roi is None and cfg.auto_roi \
+            else None
         roi = select_roi(P, roi=cfg.roi, auto=cfg.auto_roi, depth_axis=cfg.depth_axis,
-                         margin_m=cfg.roi_margin_m)
+                         margin_m=cfg.roi_margin_m, heights=heights)
         warnings.extend(roi.warnings)
         R_idx = np.nonzero(roi.mask)[0]
         diag["roi"] = roi.limits
+        diag["no_table"] = roi.no_table
         diag["n_roi"] = len(R_idx)
         lap("roi")
         if len(R_idx) == 0:
@@ -385,9 +399,10 @@ class GapDetector:
                                               f"(< {cfg.min_gap_depth_m * 1e3:.2f} mm)", vol_cm3, tuple(center)))
                 continue
             vmin = max(cfg.min_volume_cm3, cfg.local_min_volume_cm3) if local else cfg.min_volume_cm3
-            if not (vmin <= vol_cm3 <= cfg.max_volume_cm3):
+            vmax = max(cfg.max_volume_cm3, cfg.local_max_volume_cm3) if local else cfg.max_volume_cm3
+            if not (vmin <= vol_cm3 <= vmax):
                 skipped.append(SkippedCluster(int(c), len(ci), f"volume {vol_cm3:.3g} cm3 outside "
-                                              f"[{vmin:g}, {cfg.max_volume_cm3:g}]",
+                                              f"[{vmin:g}, {vmax:g}]",
                                               vol_cm3, tuple(center)))
                 continue
             gap = self._gap(ci, Q, S, plane, ax, hull, integ, verts, center, vol_cm3, depth_m,
@@ -431,6 +446,23 @@ class GapDetector:
                    n_points=len(ci), depth_m=depth_m, surface_m=surface_here, hull_vertices=verts,
                    hull_faces=faces, point_indices=np.sort(point_indices), opening=opening,
                    lever_at=lever_at, lever_direction=lever_dir, lever_width_m=lever_w)
+
+
+def _table_heights(cloud: Any, P: np.ndarray, warnings: list[str]) -> np.ndarray | None:
+    """Height of each point above the table (m) through the observation's rig, else None."""
+    if not isinstance(cloud, Observation) or cloud.rig is None:
+        return None
+    from ..errors import ReclaimError
+    from ..geometry import Projector
+
+    rig = cloud.rig
+    try:
+        M = Projector.from_rig(rig).relate("world", rig.cloud_frame, source_angle=cloud.table_angle_deg or 0.0)
+    except ReclaimError as exc:
+        warnings.append(f"rig: no table plane for the region of interest ({exc}); finding it in the cloud")
+        return None
+    M = np.asarray(M, np.float64)
+    return P @ M[2, :3] + M[2, 3]
 
 
 def _coord(sign: float, d: float) -> float | None:

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["AxisSpec", "axis_spec", "RegionOfInterest", "passthrough", "auto_roi", "select_roi"]
+__all__ = ["AxisSpec", "axis_spec", "RegionOfInterest", "passthrough", "auto_roi", "table_roi", "select_roi"]
 
 
 @dataclass(frozen=True)
@@ -67,6 +67,7 @@ class RegionOfInterest:
             in the plane (0 outside); the rim band near the edge gives the surface level.
         automatic: whether the footprint was found automatically.
         table_depth: depth of the table when one was found, else None.
+        no_table: the automatic footprint found no table around the device (it fills the view).
         warnings: what went wrong or was assumed.
     """
 
@@ -75,6 +76,7 @@ class RegionOfInterest:
     border_distance: np.ndarray
     automatic: bool
     table_depth: float | None = None
+    no_table: bool = False
     warnings: tuple[str, ...] = field(default_factory=tuple)
 
     @property
@@ -130,6 +132,78 @@ def _border_distance(ab: np.ndarray, inside: np.ndarray, cell: float) -> np.ndar
     edt = distance_transform_edt(foot) * cell
     out[inside] = edt.ravel()[g.flat]
     return out
+
+
+def table_roi(points: np.ndarray, heights: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002,
+              margin_m: float = 0.002, min_height_m: float = 0.008,
+              clearance_m: float = 0.0015) -> RegionOfInterest:
+    """The device footprint when the table plane is known (a calibrated rig): no guessing.
+
+    Cells of the plane grid whose mean height above the table exceeds ``min_height_m / 2`` are
+    the device; its largest connected region, holes filled and shrunk by ``margin_m`` (also along
+    the edge of the view), is the footprint. Points in it more than ``clearance_m`` above the table
+    are kept, so a floor just above the table (a thin 2.5" drive's bay) stays in, the table seen
+    through a hole does not. A device with no table seen around it (it fills the view) is flagged
+    ``no_table``.
+
+    Args:
+        points: (N, 3) finite points (m).
+        heights: (N,) height of each point above the table (m), e.g. through the rig.
+        depth_axis: see :func:`axis_spec`.
+        cell_m: cell size of the footprint grid (m).
+        margin_m: erosion of the footprint (m).
+        min_height_m: least height of the device's rim above the table (m).
+        clearance_m: points lower than this above the table are the table (m).
+    """
+    from scipy.ndimage import binary_erosion, binary_fill_holes, distance_transform_edt, label
+
+    ax = axis_spec(depth_axis)
+    n = len(points)
+    h = np.asarray(heights, np.float64).reshape(-1)
+    if h.shape != (n,):
+        raise InputError(f"heights: expected {n} values (one per point), found {h.shape[0]}")
+    empty = RegionOfInterest(mask=np.zeros(n, dtype=bool), limits=[-math.inf, math.inf] * 3,
+                             border_distance=np.zeros(n), automatic=True, table_depth=None,
+                             warnings=("table ROI: nothing stands above the table",))
+    if n < 10:
+        return empty
+    ab = points[:, list(ax.plane)]
+    g = _Grid(ab, cell_m, pad=1)
+    size = g.shape[0] * g.shape[1]
+    cnt = np.bincount(g.flat, minlength=size)
+    hsum = np.bincount(g.flat, weights=h, minlength=size)
+    occ = cnt > 0
+    cell_h = np.full(size, -np.inf)
+    cell_h[occ] = hsum[occ] / cnt[occ]
+    dev = (cell_h > 0.5 * min_height_m).reshape(g.shape)
+    lab, nlab = label(dev, structure=np.ones((3, 3)))
+    if nlab == 0:
+        return empty
+    sizes = np.bincount(lab.ravel())
+    sizes[0] = 0
+    foot = binary_fill_holes(lab == int(np.argmax(sizes)))
+    # the device fills the view when the table seen beside it is under a tenth of the view
+    occ2 = occ.reshape(g.shape)
+    no_table = bool((occ2 & ~foot).sum() < 0.1 * occ2.sum())
+    it = int(math.ceil(margin_m / cell_m))
+    if it > 0:
+        foot = binary_erosion(foot, iterations=it)
+    warnings: list[str] = []
+    if not foot.any():
+        return empty
+    mask = foot.ravel()[g.flat] & (h > clearance_m)
+    rows, cols = np.nonzero(foot)
+    lim = [-math.inf, math.inf] * 3
+    lim[2 * ax.plane[0]], lim[2 * ax.plane[0] + 1] = (float(g.origin[0] + cols.min() * cell_m),
+                                                      float(g.origin[0] + (cols.max() + 1) * cell_m))
+    lim[2 * ax.plane[1]], lim[2 * ax.plane[1] + 1] = (float(g.origin[1] + rows.min() * cell_m),
+                                                      float(g.origin[1] + (rows.max() + 1) * cell_m))
+    if no_table:
+        warnings.append("table ROI: the device fills the view (no table seen around it)")
+    edt = distance_transform_edt(foot) * cell_m
+    bd = np.where(mask, edt.ravel()[g.flat], 0.0)
+    return RegionOfInterest(mask=mask, limits=lim, border_distance=bd, automatic=True, table_depth=None,
+                            no_table=no_table, warnings=tuple(warnings))
 
 
 def auto_roi(points: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002,
@@ -191,10 +265,16 @@ def auto_roi(points: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002
             if sep >= min_height_m and on_border >= 0.5:
                 table = float(np.median(cell_depth[deep]))
     if table is None:
-        out = everything
-        bd = _border_distance(ab, out.mask, cell_m)
-        return RegionOfInterest(mask=out.mask, limits=out.limits, border_distance=bd, automatic=True,
-                                warnings=("automatic ROI: no table below the device; using the whole cloud",))
+        # the device fills the view: the whole cloud less a margin along the edge of the view
+        # (where the cut-off walls and mixed pixels of the frame lie)
+        bd = _border_distance(ab, everything.mask, cell_m)
+        mask = everything.mask & (bd > margin_m) if margin_m > 0 else everything.mask
+        if not mask.any():
+            mask = everything.mask
+        return RegionOfInterest(mask=mask, limits=everything.limits, border_distance=np.where(mask, bd, 0.0),
+                                automatic=True, no_table=True,
+                                warnings=("automatic ROI: no table below the device; using the whole cloud "
+                                          f"less {margin_m * 1e3:g} mm along the edge of the view",))
     dev = (occ & (cell_depth < table - min_height_m / 2)).reshape(g.shape)
     lab, nlab = label(dev, structure=np.ones((3, 3)))
     if nlab == 0:
@@ -233,7 +313,8 @@ def auto_roi(points: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002
 
 
 def select_roi(points: np.ndarray, *, roi: list[float] | None = None, auto: bool = True,
-               depth_axis: str = "z", margin_m: float = 0.002, cell_m: float = 0.002) -> RegionOfInterest:
+               depth_axis: str = "z", margin_m: float = 0.002, cell_m: float = 0.002,
+               heights: np.ndarray | None = None) -> RegionOfInterest:
     """The region of interest: ``roi`` limits if given, else the automatic footprint or all.
 
     Args:
@@ -243,6 +324,8 @@ def select_roi(points: np.ndarray, *, roi: list[float] | None = None, auto: bool
         depth_axis: see :func:`axis_spec`.
         margin_m: footprint erosion for the automatic ROI (m).
         cell_m: footprint grid cell (m).
+        heights: (N,) heights above the table (m) when the table plane is known (a rig): the
+            automatic footprint is then :func:`table_roi`'s.
     """
     ax = axis_spec(depth_axis)
     if roi is not None:
@@ -250,6 +333,8 @@ def select_roi(points: np.ndarray, *, roi: list[float] | None = None, auto: bool
         ab = points[:, list(ax.plane)]
         return RegionOfInterest(mask=mask, limits=[float(v) for v in roi],
                                 border_distance=_border_distance(ab, mask, cell_m), automatic=False)
+    if auto and heights is not None:
+        return table_roi(points, heights, depth_axis=depth_axis, cell_m=cell_m, margin_m=margin_m)
     if auto:
         return auto_roi(points, depth_axis=depth_axis, cell_m=cell_m, margin_m=margin_m)
     n = len(points)

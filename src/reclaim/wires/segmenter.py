@@ -1,11 +1,11 @@
 """The wire block: :class:`WireSegmenter` (UNet probability map -> mask -> wire segments).
 
 The network sees the image at a fixed **working scale**: resized so that its longer side is
-``WireConfig.work_long_side`` pixels (640 by default, about 3.4 px/mm when a 3.5" drive fills
-the frame as in the thesis' 1382x986 camera), or by ``WireConfig.work_scale`` when that is
-set. The training renders are drawn at that scale. The working image is cut into overlapping
-tiles of ``tile_size`` (blended without seams, :mod:`reclaim.wires.tiling`), the probability map
-is resized back to the input size, thresholded, and :func:`reclaim.wires.segments.wire_segments`
+``WireConfig.work_long_side`` pixels (by default the scale written in the model's card,
+``input.work_long_side``), or by ``WireConfig.work_scale`` when that is set. The training
+renders are drawn at that scale. The working image is cut into overlapping tiles of
+``tile_size`` (blended without seams, :mod:`reclaim.wires.tiling`), the probability map is
+resized back to the input size, thresholded, and :func:`reclaim.wires.segments.wire_segments`
 turns the mask into :class:`~reclaim.scene.Wire` entities.
 """
 
@@ -89,6 +89,13 @@ class WireSegmenter:
             self.model = self.model.to(memory_format=self._torch.channels_last)
         self.model.eval()
 
+    @property
+    def work_long_side(self) -> int:
+        """The working scale's long side: the config's, else the model card's, else 640."""
+        if self.config.work_long_side is not None:
+            return int(self.config.work_long_side)
+        return int(self.card.get("input", {}).get("work_long_side", 640))
+
     # -- probability --------------------------------------------------------------------------
     def _predict_tile(self, tile: np.ndarray) -> np.ndarray:
         torch = self._torch
@@ -110,7 +117,7 @@ class WireSegmenter:
         rgb = check_rgb(rgb)
         H, W = rgb.shape[:2]
         cfg = self.config
-        s = working_scale((H, W), long_side=cfg.work_long_side, scale=cfg.work_scale)
+        s = working_scale((H, W), long_side=self.work_long_side, scale=cfg.work_scale)
         ww, wh = max(8, int(round(W * s))), max(8, int(round(H * s)))
         work = rgb if (ww, wh) == (W, H) else cv2.resize(rgb, (ww, wh), interpolation=cv2.INTER_AREA if s < 1
                                                           else cv2.INTER_LINEAR)
