@@ -372,6 +372,14 @@ class GapDetector:
         sorted_lab = lab_p[order]
         kept_idx = np.nonzero(keep_p)[0]
         K_ab, K_lab = L[kept_idx, :2], lab_p[kept_idx]
+        if len(R_idx) < len(P):
+            # points outside the region (the table, the view's edge) are seen surface too: an
+            # opening must not grow over them as if they were hidden floor
+            out_ab = ax.to_local(P[~roi.mask])[:, :2]
+            lo, hi = L[:, :2].min(axis=0) - 0.01, L[:, :2].max(axis=0) + 0.01
+            out_ab = out_ab[np.all((out_ab >= lo) & (out_ab <= hi), axis=1)]
+            K_ab = np.vstack([K_ab, out_ab])
+            K_lab = np.concatenate([K_lab, np.full(len(out_ab), -1, K_lab.dtype)])
         found: list[tuple[float, Gap]] = []
         for c in ids:
             lo, hi = np.searchsorted(sorted_lab, [c, c + 1])
