@@ -197,7 +197,9 @@ class WireConfig(BlockConfig):
         "None = the scale the model was trained at (its card's input.work_long_side, else 640)")
     work_scale: float | None = Field(
         None, gt=0, description="explicit resize factor to the working scale (overrides work_long_side)")
-    tile_size: int = Field(640, ge=64, description="tile side at the working scale (px; padded to a multiple of 32)")
+    tile_size: int = Field(
+        1024, ge=64, description="tile side at the working scale (px; padded to a multiple of 32); a working image "
+        "up to this size is one tile")
     tile_overlap: int = Field(64, ge=0, description="overlap between tiles, blended without seams (px)")
     threshold: float = Field(0.5, ge=0, le=1, description="wire probability threshold")
     min_segment_px: int = Field(200, ge=0, description="smallest wire segment kept (pixels of the input image)")
