@@ -97,6 +97,8 @@ class GapResult:
         surface_mode: ``plane`` (the thesis' surface) or ``local`` (the local surface of a
             multi-level device).
         no_table: the automatic region found no table around the device (it fills the view).
+        plane_too_deep: ``surface="auto"`` only: below the rim plane lay more than twice
+            ``max_volume_cm3`` (a multi-level device), so the plane's clusters were not measured.
     """
 
     gaps: Entities
@@ -122,6 +124,7 @@ class GapResult:
     timings: dict[str, float] = field(default_factory=dict)
     surface_mode: str = "plane"
     no_table: bool = False
+    plane_too_deep: bool = False
 
     def __len__(self) -> int:
         return len(self.gaps)
@@ -144,7 +147,7 @@ class GapResult:
             "tilt_deg": self.tilt_deg, "sor_k": self.sor_k,
             "skipped": [s.to_dict() for s in self.skipped], "warnings": list(self.warnings),
             "timings": {k: float(v) for k, v in self.timings.items()}, "surface_mode": self.surface_mode,
-            "no_table": self.no_table,
+            "no_table": self.no_table, "plane_too_deep": self.plane_too_deep,
         }
 
 
@@ -193,10 +196,11 @@ class GapDetector:
         region (:func:`~reclaim.gaps.roi.table_roi`, ``GapConfig.rig_table``).
         """
         mode = self.config.surface
-        res = self._detect(cloud, local=mode == "local")
+        res = self._detect(cloud, local=mode == "local", plane_probe=mode == "auto")
         if mode != "auto":
             return dataclasses.replace(res, surface_mode=mode)
-        too_big = any(s.volume_cm3 is not None and s.volume_cm3 > self.config.max_volume_cm3 for s in res.skipped)
+        too_big = res.plane_too_deep or any(s.volume_cm3 is not None and s.volume_cm3 > self.config.max_volume_cm3
+                                            for s in res.skipped)
         plane_ab = list(axis_spec(self.config.depth_axis).plane)
         wide = any(_opening_area_cm2(g, plane_ab) > self.config.level_area_cm2 for g in res.gaps)
         # a device filling the view (no table around it, no rim band at its edge) is an opened
@@ -204,14 +208,16 @@ class GapDetector:
         close_up = res.no_table and not res.gaps
         if too_big or wide or close_up:
             local = self._detect(cloud, local=True)
-            why = (f"made its interior one gap above {self.config.max_volume_cm3:g} cm3" if too_big else
+            why = (f"put more than {2 * self.config.max_volume_cm3:g} cm3 below its level" if res.plane_too_deep else
+                   f"made its interior one gap above {self.config.max_volume_cm3:g} cm3" if too_big else
                    f"made a lower level one gap wider than {self.config.level_area_cm2:g} cm2" if wide else
                    "found nothing on a device that fills the view")
             note = f"multi-level device: the plane surface {why}; gaps measured against the local surface"
-            return dataclasses.replace(local, warnings=(*local.warnings, note), surface_mode="local")
+            return dataclasses.replace(local, warnings=(*local.warnings, note), surface_mode="local",
+                                       plane_too_deep=res.plane_too_deep)
         return dataclasses.replace(res, surface_mode="plane")
 
-    def _detect(self, cloud: np.ndarray | Observation, *, local: bool) -> GapResult:
+    def _detect(self, cloud: np.ndarray | Observation, *, local: bool, plane_probe: bool = False) -> GapResult:
         cfg = self.config
         t_start = time.perf_counter()
         timings: dict[str, float] = {}
@@ -332,6 +338,20 @@ class GapDetector:
             t_low = min(th.value, S + max(cfg.min_threshold_depth_m, 4.0 * plane.noise))
         diag["threshold_low"] = _coord(ax.sign, t_low)
         gw = np.nonzero(keep_w & (dW_med > t_low))[0]
+        if plane_probe and not local and len(gw):
+            # the rim plane of a multi-level device puts its whole interior below the surface:
+            # when everything below it holds more than twice the volume filter's upper end, the
+            # local surface will be used anyway, so the plane's clustering is skipped
+            cell = cfg.voxel_size_m or cfg.grid_cell_m
+            ij = np.floor(W[gw, :2] / cell).astype(np.int64)
+            key = ij[:, 0] * 1_000_003 + ij[:, 1]
+            _, inv_c = np.unique(key, return_inverse=True)
+            col = np.zeros(int(inv_c.max()) + 1)
+            np.maximum.at(col, inv_c.ravel(), dW_med[gw] - S)
+            below_cm3 = float(col.sum()) * cell * cell * 1e6
+            if below_cm3 > 2.0 * cfg.max_volume_cm3:
+                lap("cluster")
+                return finish(plane_too_deep=True, n_clusters=0)
         Wl = np.column_stack([W[gw, 0], W[gw, 1], cfg.cluster_depth_scale * dW[gw]])
         lab_w = cluster_points(Wl, method=cfg.clustering, eps=cfg.dbscan_eps_m,
                                min_samples=cfg.dbscan_min_samples,
