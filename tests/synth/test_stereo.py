@@ -198,6 +198,14 @@ def test_gap_block_on_a_stereo_look_puts_gaps_in_the_world(drive):
                           bookkeeping=BookkeepingConfig(enabled=False), concurrent=False)
     rep = StateEstimator(cfg).analyze([image, look])
     assert rep.scene.frame == "stereo" and len(rep.scene.gaps) > 0
+    # the gap block's region takes the table from the rig: heights above the flat table, although
+    # the look was taken with the table tilted to 45 degrees
+    from reclaim.gaps.detector import _table_heights
+
+    pts = look.cloud[np.isfinite(look.cloud).all(axis=1)]
+    h = _table_heights(look, pts, [])
+    assert look.table_angle_deg == 45.0 and h is not None
+    assert -0.003 < np.percentile(h, 2) < 0.003 and 0.01 < np.percentile(h, 99.5) < 0.04
     # the drive's footprint in the world (table flat), from the canvas
     canvas = drive.canvas
     proj = canvas.proj

@@ -485,7 +485,9 @@ def _table_heights(cloud: Any, P: np.ndarray, warnings: list[str]) -> np.ndarray
 
     rig = cloud.rig
     try:
-        M = Projector.from_rig(rig).relate("world", rig.cloud_frame, source_angle=cloud.table_angle_deg or 0.0)
+        # points fixed on the table, brought to the table's flat pose: z is the height above it
+        M = Projector.from_rig(rig).relate("world", rig.cloud_frame, target_angle=0.0,
+                                           source_angle=cloud.table_angle_deg or 0.0)
     except ReclaimError as exc:
         warnings.append(f"rig: no table plane for the region of interest ({exc}); finding it in the cloud")
         return None
