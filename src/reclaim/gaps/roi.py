@@ -134,6 +134,50 @@ def _border_distance(ab: np.ndarray, inside: np.ndarray, cell: float) -> np.ndar
     return out
 
 
+def _cell_means(g: _Grid, values: np.ndarray, fill: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per cell of ``g``: point count, occupied, mean of ``values`` (``fill`` where empty); flat arrays."""
+    size = g.shape[0] * g.shape[1]
+    cnt = np.bincount(g.flat, minlength=size)
+    occ = cnt > 0
+    mean = np.full(size, fill)
+    mean[occ] = np.bincount(g.flat, weights=values, minlength=size)[occ] / cnt[occ]
+    return cnt, occ, mean
+
+
+def _largest_filled(dev: np.ndarray) -> np.ndarray | None:
+    """The largest 8-connected region of the cell mask ``dev``, holes filled; None when empty."""
+    from scipy.ndimage import binary_fill_holes, label
+
+    lab, nlab = label(dev, structure=np.ones((3, 3)))
+    if nlab == 0:
+        return None
+    sizes = np.bincount(lab.ravel())
+    sizes[0] = 0
+    return binary_fill_holes(lab == int(np.argmax(sizes)))
+
+
+def _footprint_region(foot: np.ndarray, g: _Grid, keep: np.ndarray, ax: AxisSpec, cell_m: float,
+                      margin_m: float) -> tuple[np.ndarray, list[float], np.ndarray, np.ndarray]:
+    """Erode the footprint by ``margin_m``; the points in it (and ``keep``), the plane limits of the
+    eroded footprint (depth limits open), each kept point's distance to its edge, the eroded footprint.
+    """
+    from scipy.ndimage import binary_erosion, distance_transform_edt
+
+    it = int(math.ceil(margin_m / cell_m))
+    if it > 0:
+        foot = binary_erosion(foot, iterations=it)
+    mask = foot.ravel()[g.flat] & keep
+    lim = [-math.inf, math.inf] * 3
+    rows, cols = np.nonzero(foot)
+    if len(rows):
+        lim[2 * ax.plane[0]], lim[2 * ax.plane[0] + 1] = (float(g.origin[0] + cols.min() * cell_m),
+                                                          float(g.origin[0] + (cols.max() + 1) * cell_m))
+        lim[2 * ax.plane[1]], lim[2 * ax.plane[1] + 1] = (float(g.origin[1] + rows.min() * cell_m),
+                                                          float(g.origin[1] + (rows.max() + 1) * cell_m))
+    bd = np.where(mask, (distance_transform_edt(foot) * cell_m).ravel()[g.flat], 0.0)
+    return mask, lim, bd, foot
+
+
 def table_roi(points: np.ndarray, heights: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002,
               margin_m: float = 0.002, min_height_m: float = 0.008,
               clearance_m: float = 0.0015) -> RegionOfInterest:
@@ -155,55 +199,30 @@ def table_roi(points: np.ndarray, heights: np.ndarray, *, depth_axis: str = "z",
         min_height_m: least height of the device's rim above the table (m).
         clearance_m: points lower than this above the table are the table (m).
     """
-    from scipy.ndimage import binary_erosion, binary_fill_holes, distance_transform_edt, label
-
     ax = axis_spec(depth_axis)
     n = len(points)
     h = np.asarray(heights, np.float64).reshape(-1)
     if h.shape != (n,):
         raise InputError(f"heights: expected {n} values (one per point), found {h.shape[0]}")
     empty = RegionOfInterest(mask=np.zeros(n, dtype=bool), limits=[-math.inf, math.inf] * 3,
-                             border_distance=np.zeros(n), automatic=True, table_depth=None,
+                             border_distance=np.zeros(n), automatic=True,
                              warnings=("table ROI: nothing stands above the table",))
     if n < 10:
         return empty
-    ab = points[:, list(ax.plane)]
-    g = _Grid(ab, cell_m, pad=1)
-    size = g.shape[0] * g.shape[1]
-    cnt = np.bincount(g.flat, minlength=size)
-    hsum = np.bincount(g.flat, weights=h, minlength=size)
-    occ = cnt > 0
-    cell_h = np.full(size, -np.inf)
-    cell_h[occ] = hsum[occ] / cnt[occ]
-    dev = (cell_h > 0.5 * min_height_m).reshape(g.shape)
-    lab, nlab = label(dev, structure=np.ones((3, 3)))
-    if nlab == 0:
+    g = _Grid(points[:, list(ax.plane)], cell_m, pad=1)
+    _, occ, cell_h = _cell_means(g, h, -np.inf)
+    foot = _largest_filled((cell_h > 0.5 * min_height_m).reshape(g.shape))
+    if foot is None:
         return empty
-    sizes = np.bincount(lab.ravel())
-    sizes[0] = 0
-    foot = binary_fill_holes(lab == int(np.argmax(sizes)))
     # the device fills the view when the table seen beside it is under a tenth of the view
     occ2 = occ.reshape(g.shape)
     no_table = bool((occ2 & ~foot).sum() < 0.1 * occ2.sum())
-    it = int(math.ceil(margin_m / cell_m))
-    if it > 0:
-        foot = binary_erosion(foot, iterations=it)
-    warnings: list[str] = []
+    mask, lim, bd, foot = _footprint_region(foot, g, h > clearance_m, ax, cell_m, margin_m)
     if not foot.any():
         return empty
-    mask = foot.ravel()[g.flat] & (h > clearance_m)
-    rows, cols = np.nonzero(foot)
-    lim = [-math.inf, math.inf] * 3
-    lim[2 * ax.plane[0]], lim[2 * ax.plane[0] + 1] = (float(g.origin[0] + cols.min() * cell_m),
-                                                      float(g.origin[0] + (cols.max() + 1) * cell_m))
-    lim[2 * ax.plane[1]], lim[2 * ax.plane[1] + 1] = (float(g.origin[1] + rows.min() * cell_m),
-                                                      float(g.origin[1] + (rows.max() + 1) * cell_m))
-    if no_table:
-        warnings.append("table ROI: the device fills the view (no table seen around it)")
-    edt = distance_transform_edt(foot) * cell_m
-    bd = np.where(mask, edt.ravel()[g.flat], 0.0)
-    return RegionOfInterest(mask=mask, limits=lim, border_distance=bd, automatic=True, table_depth=None,
-                            no_table=no_table, warnings=tuple(warnings))
+    warnings = ("table ROI: the device fills the view (no table seen around it)",) if no_table else ()
+    return RegionOfInterest(mask=mask, limits=lim, border_distance=bd, automatic=True, no_table=no_table,
+                            warnings=warnings)
 
 
 def auto_roi(points: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002,
@@ -225,9 +244,10 @@ def auto_roi(points: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002
         min_height_m: least height of the device above the table (m).
 
     Returns:
-        The region; where no table is seen (the cloud shows the device only) all points.
+        The region; where no table is seen (the cloud shows the device only) all points but a
+        ``margin_m`` band along the edge of the view, flagged ``no_table``.
     """
-    from scipy.ndimage import binary_dilation, binary_erosion, binary_fill_holes, label
+    from scipy.ndimage import binary_dilation, binary_fill_holes, label
     from skimage.filters import threshold_otsu
 
     ax = axis_spec(depth_axis)
@@ -239,12 +259,7 @@ def auto_roi(points: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002
     ab = points[:, list(ax.plane)]
     d = ax.depth(points)
     g = _Grid(ab, cell_m, pad=1)
-    size = g.shape[0] * g.shape[1]
-    cnt = np.bincount(g.flat, minlength=size)
-    dsum = np.bincount(g.flat, weights=d, minlength=size)
-    occ = cnt > 0
-    cell_depth = np.full(size, np.nan)
-    cell_depth[occ] = dsum[occ] / cnt[occ]
+    cnt, occ, cell_depth = _cell_means(g, d, np.nan)
     vals = cell_depth[occ]
     warnings: list[str] = []
     table = None
@@ -275,39 +290,19 @@ def auto_roi(points: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002
                                 automatic=True, no_table=True,
                                 warnings=("automatic ROI: no table below the device; using the whole cloud "
                                           f"less {margin_m * 1e3:g} mm along the edge of the view",))
-    dev = (occ & (cell_depth < table - min_height_m / 2)).reshape(g.shape)
-    lab, nlab = label(dev, structure=np.ones((3, 3)))
-    if nlab == 0:
+    d_hi = table - min_height_m / 2
+    foot = _largest_filled((occ & (cell_depth < d_hi)).reshape(g.shape))
+    if foot is None:
         return RegionOfInterest(mask=np.zeros(n, dtype=bool), limits=[-math.inf, math.inf] * 3,
                                 border_distance=np.zeros(n), automatic=True, table_depth=table,
                                 warnings=("automatic ROI: nothing stands above the table",))
-    sizes = np.bincount(lab.ravel())
-    sizes[0] = 0
-    foot = binary_fill_holes(lab == int(np.argmax(sizes)))
-    it = int(math.ceil(margin_m / cell_m))
-    if it > 0:
-        foot = binary_erosion(foot, iterations=it)
+    mask, lim, bd, foot = _footprint_region(foot, g, d < d_hi, ax, cell_m, margin_m)
     if not foot.any():
         warnings.append("automatic ROI: the device footprint vanished after the margin")
-    in_foot = foot.ravel()[g.flat]
-    d_hi = table - min_height_m / 2
-    mask = in_foot & (d < d_hi)
-    rows, cols = np.nonzero(foot)
-    if len(rows):
-        a0, a1 = g.origin[0] + cols.min() * cell_m, g.origin[0] + (cols.max() + 1) * cell_m
-        b0, b1 = g.origin[1] + rows.min() * cell_m, g.origin[1] + (rows.max() + 1) * cell_m
-    else:
-        a0 = a1 = b0 = b1 = 0.0
-    lim = [0.0] * 6
-    lim[2 * ax.plane[0]], lim[2 * ax.plane[0] + 1] = float(a0), float(a1)
-    lim[2 * ax.plane[1]], lim[2 * ax.plane[1] + 1] = float(b0), float(b1)
+        for k in (2 * ax.plane[0], 2 * ax.plane[0] + 1, 2 * ax.plane[1], 2 * ax.plane[1] + 1):
+            lim[k] = 0.0
     lo_d = float(d[mask].min()) if mask.any() else -math.inf
-    z0, z1 = sorted((ax.sign * lo_d, ax.sign * d_hi))
-    lim[2 * ax.index], lim[2 * ax.index + 1] = z0, z1
-    from scipy.ndimage import distance_transform_edt
-
-    edt = distance_transform_edt(foot) * cell_m
-    bd = np.where(mask, edt.ravel()[g.flat], 0.0)
+    lim[2 * ax.index], lim[2 * ax.index + 1] = sorted((ax.sign * lo_d, ax.sign * d_hi))
     return RegionOfInterest(mask=mask, limits=lim, border_distance=bd, automatic=True, table_depth=table,
                             warnings=tuple(warnings))
 
