@@ -86,6 +86,7 @@ def test_working_scale_follows_the_model_card(data, tmp_path):
     """A model trained at another working scale is run at that scale unless the config says otherwise."""
     pytest.importorskip("torch")
     from reclaim.config import WireConfig
+    from reclaim.errors import InputError
     from reclaim.wires import WireSegmenter
     from reclaim.wires.train import train_wires
 
@@ -98,5 +99,12 @@ def test_working_scale_follows_the_model_card(data, tmp_path):
     seg.predict_mask(np.zeros((300, 400, 3), np.uint8))
     assert max(seen[0][:2]) <= 96 + 32  # the 96 px working image (padded to a multiple of 32)
     assert WireSegmenter(WireConfig(weights=r["weights"], work_long_side=128), threads=1).work_long_side == 128
+    # a fine-tune keeps its init's scale unless told otherwise
+    ft = train_wires(data, tmp_path / "ft", epochs=1, steps_per_epoch=1, batch_size=1, crop=64, val_scenes=0,
+                     progress=False, init=r["weights"])
+    assert WireSegmenter(WireConfig(weights=ft["weights"]), threads=1).work_long_side == 96
+    with pytest.raises(InputError, match="smaller than the crop"):
+        train_wires(data, tmp_path / "bad", epochs=1, steps_per_epoch=1, batch_size=1, crop=128, val_scenes=0,
+                    progress=False, work_long_side=96)
     shipped = WireSegmenter(threads=1)
     assert shipped.work_long_side == shipped.card["input"]["work_long_side"]

@@ -208,9 +208,9 @@ def train(
     no_resume: Annotated[bool, typer.Option("--no-resume", help="start over even if OUT/last.ckpt exists")] = False,
     init: Annotated[Path | None, typer.Option("--init", help="fine-tune from these wire weights instead of "
                                                              "ImageNet (e.g. the shipped wires.safetensors)")] = None,
-    work_long_side: Annotated[int, typer.Option("--work-long-side", help="working scale (long side, pixels) the "
-                                                "data is stored at; written to the model card, used for "
-                                                "validation and by inference")] = 640,
+    work_long_side: Annotated[int | None, typer.Option(
+        "--work-long-side", help="working scale (long side, pixels) the data is stored at; written to the model "
+        "card, used for validation and by inference (default: the --init model's, else 640)")] = None,
 ) -> None:
     """Train the wire UNet (progress bar, checkpoints, resume); writes OUT/wires.safetensors + wires.json."""
     from ..errors import InputError
@@ -218,8 +218,6 @@ def train(
 
     if epochs < 1 or steps < 1 or batch_size < 1:
         raise InputError("--epochs, --steps and --batch-size must be >= 1")
-    if work_long_side < crop:
-        raise InputError(f"--work-long-side {work_long_side} is smaller than --crop {crop}")
     res = train_wires(data, out, epochs=epochs, steps_per_epoch=steps, batch_size=batch_size, crop=crop, lr=lr,
                       seed=seed, threads=threads, limit=limit, val_scenes=val_scenes, pretrained=not no_pretrained,
                       resume=not no_resume, init=init, work_long_side=work_long_side)

@@ -117,7 +117,7 @@ def _val_scenes(n: int, seed: int, size: tuple[int, int]) -> list[tuple[np.ndarr
 def train_wires(data: list[Path] | Path, out: Path, *, epochs: int = 10, steps_per_epoch: int = 200,
                 batch_size: int = 8, crop: int = 256, lr: float = 1e-3, seed: int = 0, threads: int | None = 1,
                 limit: int | None = None, val_scenes: int = 6, pretrained: bool = True,
-                decoder_channels: tuple[int, ...] = DECODER_CHANNELS, work_long_side: int = 640,
+                decoder_channels: tuple[int, ...] = DECODER_CHANNELS, work_long_side: int | None = None,
                 progress: bool = True, resume: bool = True, notes: str = "",
                 init: str | Path | None = None) -> dict[str, Any]:
     """Train the wire UNet; see the module docstring.
@@ -136,7 +136,8 @@ def train_wires(data: list[Path] | Path, out: Path, *, epochs: int = 10, steps_p
         val_scenes: freshly rendered validation scenes (seeded by ``seed``) scored after each epoch.
         pretrained: start the encoder from the ImageNet weights.
         decoder_channels: the UNet decoder widths.
-        work_long_side: the working scale recorded in the model card (and used for validation).
+        work_long_side: the working scale the data is stored at, recorded in the model card (and
+            used for validation); None = the ``init`` model's (a fine-tune keeps its scale), else 640.
         progress: show the progress bar.
         resume: go on from ``out/last.ckpt``.
         notes: free text for the model card's ``training`` entry.
@@ -174,6 +175,10 @@ def train_wires(data: list[Path] | Path, out: Path, *, epochs: int = 10, steps_p
             raise InputError(f"{init}: not a wire UNet of this architecture ({str(exc).splitlines()[0]})") from exc
     else:
         model = build_unet(pretrained=pretrained, decoder_channels=tuple(decoder_channels))
+    if work_long_side is None:
+        work_long_side = int((init_card or {}).get("input", {}).get("work_long_side", 640))
+    if work_long_side < crop:
+        raise InputError(f"work_long_side {work_long_side} is smaller than the crop {crop}")
     total = epochs * steps_per_epoch
     holder: dict[str, Any] = {}
 
