@@ -121,3 +121,37 @@ def test_writer_round_trips_a_gpu_scene(tmp_path):
         assert sc.components[c.id].label == c.label
         assert np.array_equal(sc.components[c.id].mask, c.mask)
     assert sorted((s.id, s.head_type) for s in sc.screws) == sorted((s.id, s.head_type) for s in truth.screws)
+
+
+def test_local_window_draws_the_pixels_of_local_mask():
+    """The windowed rasteriser behind the small parts (SMD passives) gives local_mask's pixels."""
+    from reclaim.synth.hdd import _Builder
+    from reclaim.synth.scene2d import rect_mm
+
+    r = _render(23, size=(1382, 986))
+    rng = np.random.default_rng(5)
+    L, Wd = 250.0, 110.0  # the device frame's extent only places its origin
+    b = _Builder(r.canvas, rng, L, Wd)
+    lay = max(r.canvas.layers, key=lambda la: la.height.size)  # the largest patch (board or shroud)
+    hits = misses = 0
+    for _ in range(200):
+        x, y = rng.uniform(-20, L + 20), rng.uniform(-20, Wd + 20)
+        w, h = rng.uniform(0.3, 3.0), rng.uniform(0.3, 3.0)
+        poly = [rect_mm(x, y, x + w, y + h)]
+        full = b.local_mask(lay, poly, 2.0)
+        win = b.local_window(lay, poly, 2.0)
+        if win is None:
+            assert not full.any()
+            misses += 1
+            continue
+        sl, m = win
+        got = np.zeros_like(full)
+        got[sl] = m
+        assert np.array_equal(got, full)
+        side = (w + h) * r.canvas.proj.px_per_mm(0.002) + 4  # a turned rectangle's bounds
+        assert max(m.shape) <= side < 0.2 * min(lay.height.shape)  # a window, not the patch
+        # a second polygon drawn in the same window
+        cap = b.local_window(lay, [rect_mm(x, y, x + 0.3, y + h)], 2.0, within=sl)[1]
+        assert np.array_equal(b.local_mask(lay, [rect_mm(x, y, x + 0.3, y + h)], 2.0)[sl], cap)
+        hits += int(m.any())
+    assert hits > 50

@@ -72,24 +72,30 @@ def gpu_footprint(rng: np.random.Generator, form_factor: str | None = None) -> t
 
 
 def _paint(lay: Layer, m: np.ndarray, color=None, *, gloss: float | None = None, mirror: float | None = None,
-           dh_mm: float = 0.0, tone: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
-    """Set the appearance (and raise the height) of a layer where ``m`` holds; returns the mask used."""
-    on = m & np.isfinite(lay.height)
+           dh_mm: float = 0.0, tone: float = 0.0, rng: np.random.Generator | None = None,
+           window: tuple[slice, slice] | None = None) -> np.ndarray:
+    """Set the appearance (and raise the height) of a layer where ``m`` holds; returns the mask used.
+
+    ``window``: ``m`` covers only this window of the layer's patch (see ``_Builder.local_window``).
+    """
+    sl = window if window is not None else (slice(None), slice(None))
+    height, albedo = lay.height[sl], lay.albedo[sl]
+    on = m & np.isfinite(height)
     if not on.any():
         return on
     if color is not None:
         c = np.asarray(color, np.float32)
         if tone and rng is not None:
             n = int(on.sum())
-            lay.albedo[on] = c * (1.0 + tone * rng.standard_normal((n, 1))).astype(np.float32)
+            albedo[on] = c * (1.0 + tone * rng.standard_normal((n, 1))).astype(np.float32)
         else:
-            lay.albedo[on] = c
+            albedo[on] = c
     if gloss is not None:
-        lay.gloss[on] = np.float32(gloss)
+        lay.gloss[sl][on] = np.float32(gloss)
     if mirror is not None:
-        lay.mirror[on] = np.float32(mirror)
+        lay.mirror[sl][on] = np.float32(mirror)
     if dh_mm:
-        lay.height[on] += np.float32(dh_mm * 1e-3)
+        height[on] += np.float32(dh_mm * 1e-3)
     return on
 
 
@@ -167,14 +173,17 @@ def _passives(b: _Builder, lay: Layer, rng: np.random.Generator, n: int, box, h_
             continue
         sz = [(1.0, 0.5), (1.6, 0.8), (2.0, 1.25)][int(rng.choice(3, p=[0.5, 0.35, 0.15]))]
         ww, hh = sz if rng.random() < 0.5 else sz[::-1]
-        m = b.local_mask(lay, [rect_mm(px, py, px + ww, py + hh)], h_mm)
+        win = b.local_window(lay, [rect_mm(px, py, px + ww, py + hh)], h_mm)
         c = cols[int(rng.integers(0, len(cols)))]
-        on = _paint(lay, m, c, gloss=0.3, dh_mm=0.45)
+        if win is None:
+            continue
+        sl, m = win
+        on = _paint(lay, m, c, gloss=0.3, dh_mm=0.45, window=sl)
         # tinned end caps
         if on.any() and ww > hh:
             for ex in (px, px + ww - 0.3):
-                _paint(lay, b.local_mask(lay, [rect_mm(ex, py, ex + 0.3, py + hh)], h_mm) & on, (0.75, 0.75, 0.72),
-                       gloss=0.8)
+                cap = b.local_window(lay, [rect_mm(ex, py, ex + 0.3, py + hh)], h_mm, within=sl)[1]
+                _paint(lay, cap & on, (0.75, 0.75, 0.72), gloss=0.8, window=sl)
 
 
 def _chip(b: _Builder, lay: Layer, rng: np.random.Generator, box, h_mm: float, *, dh_mm: float = 1.0,

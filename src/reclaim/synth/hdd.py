@@ -152,6 +152,40 @@ class _Builder:
         cv2.fillPoly(m, pts, 1, cv2.LINE_8, 4)
         return m.astype(bool)
 
+    def local_window(self, lay: Layer, polys: list[np.ndarray], h_mm: float, *,
+                     within: tuple[slice, slice] | None = None) -> tuple[tuple[slice, slice], np.ndarray] | None:
+        """Rasterise small polygons into the window of a layer's patch that bounds them.
+
+        The pixels are the same as :meth:`local_mask`'s (same fixed-point vertices, shifted by
+        whole pixels), but only the window is drawn, so a 1 mm part on a 300 mm board costs a
+        few pixels instead of the board's patch.
+
+        Args:
+            lay: the layer whose patch is drawn in.
+            polys: polygons in device mm.
+            h_mm: their height above the table (mm).
+            within: draw in this window of the patch instead of the polygons' own bounds.
+
+        Returns:
+            ((row slice, column slice) of the patch, bool mask of that window), or None when the
+            polygons miss the patch.
+        """
+        off = np.array([lay.x0 + 0.5, lay.y0 + 0.5])
+        pts = [np.round((self.c.proj.to_px(self.dev(p), h_mm * 1e-3) - off) * 16).astype(np.int32) for p in polys]
+        if within is None:
+            allp = np.concatenate(pts, axis=0)
+            H, W = lay.height.shape
+            c0, r0 = max(0, int(allp[:, 0].min()) // 16 - 1), max(0, int(allp[:, 1].min()) // 16 - 1)
+            c1, r1 = min(W, int(allp[:, 0].max()) // 16 + 2), min(H, int(allp[:, 1].max()) // 16 + 2)
+            if c1 <= c0 or r1 <= r0:
+                return None
+            within = (slice(r0, r1), slice(c0, c1))
+        r0, c0 = within[0].start, within[1].start
+        m = np.zeros((within[0].stop - r0, within[1].stop - c0), np.uint8)
+        shift = np.array([c0 * 16, r0 * 16], np.int32)
+        cv2.fillPoly(m, [q - shift for q in pts], 1, cv2.LINE_8, 4)
+        return within, m.astype(bool)
+
     def local_rho(self, lay: Layer, center_mm: tuple[float, float], h_mm: float) -> np.ndarray:
         """Distance (mm) of each patch pixel from a device point."""
         u = self.px(center_mm, h_mm)

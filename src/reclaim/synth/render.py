@@ -13,6 +13,7 @@ to about ``n_points`` points, in the camera's optical frame (``rig.cloud_frame =
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -315,6 +316,31 @@ def _gaps(regions: list[GapRegion], canvas: Canvas, cloud: np.ndarray, cloud_pix
     return gaps
 
 
+def _truth_2d(canvas: Canvas, build: HDDBuild, proj: Projector, gap_closing_mm: float) -> tuple:
+    """Component masks, screws with their predicates, and the cavities of a built canvas."""
+    comps, groups = _components(canvas, build)
+    screws, preds, where, kinds = _screws(canvas, build, {c.id for c in comps}, groups)
+    regions = find_gaps(canvas.height, proj, closing_mm=gap_closing_mm)
+    return comps, groups, screws, preds, where, kinds, regions
+
+
+def _photo_and_cloud(rng: np.random.Generator, nrng: np.random.Generator, canvas: Canvas, proj: Projector,
+                     light: Lighting, env: np.ndarray, clean_depth: np.ndarray, camera_noise: bool,
+                     sensor_noise: bool, n_points: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The camera's RGB image and the depth sensor's depth map and cloud (with their pixels)."""
+    # appearance (the albedo buffer is consumed by shading)
+    radiance = shade(canvas.height, canvas.albedo.copy(), canvas.gloss, canvas.mirror, light=light, env=env,
+                     px_per_mm=proj.px_per_mm(0.0))
+    if camera_noise:
+        rgb = camera_effects(nrng, radiance, light=light, exposure=float(rng.uniform(0.85, 1.15)),
+                             noise=float(rng.uniform(0.004, 0.02)), blur_px=float(rng.uniform(0.4, 1.2)),
+                             vignette=float(rng.uniform(0.05, 0.35)), jpeg_quality=int(rng.integers(70, 96)))
+    else:
+        rgb = camera_effects(nrng, radiance, light=light, noise=0.0, blur_px=0.5, vignette=0.0, jpeg_quality=None)
+    depth, pts, pix = _sensor(nrng, clean_depth, canvas, noise=sensor_noise, n_points=n_points)
+    return rgb, depth, pts, pix
+
+
 def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, int] = (1382, 986),
            stage: str | None = None, lighting: str | None = None, background_kind: str | None = None,
            form_factor: str | None = None, cloud: bool = True, n_points: int = 150_000,
@@ -368,20 +394,14 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
     env = env if env is not None else drawn_env
     nrng = noise_rng if noise_rng is not None else rng
     clean_depth = canvas.depth()
-    # appearance (the albedo buffer is consumed by shading)
-    radiance = shade(canvas.height, canvas.albedo.copy(), canvas.gloss, canvas.mirror, light=light, env=env,
-                     px_per_mm=proj.px_per_mm(0.0))
-    if camera_noise:
-        rgb = camera_effects(nrng, radiance, light=light, exposure=float(rng.uniform(0.85, 1.15)),
-                             noise=float(rng.uniform(0.004, 0.02)), blur_px=float(rng.uniform(0.4, 1.2)),
-                             vignette=float(rng.uniform(0.05, 0.35)), jpeg_quality=int(rng.integers(70, 96)))
-    else:
-        rgb = camera_effects(nrng, radiance, light=light, noise=0.0, blur_px=0.5, vignette=0.0, jpeg_quality=None)
-    depth, pts, pix = _sensor(nrng, clean_depth, canvas, noise=sensor_noise, n_points=n_points)
+    # the 2-D truth (masks, screws, cavities) draws no random numbers: it runs on the second
+    # core while the image and the cloud are made (numpy and OpenCV release the GIL)
+    with ThreadPoolExecutor(1) as pool:
+        truth_2d = pool.submit(_truth_2d, canvas, build, proj, gap_closing_mm)
+        rgb, depth, pts, pix = _photo_and_cloud(rng, nrng, canvas, proj, light, env, clean_depth, camera_noise,
+                                                sensor_noise, n_points)
+        comps, groups, screws, preds, where, kinds, regions = truth_2d.result()
     col = rgb.reshape(-1, 3)[pix]
-    comps, groups = _components(canvas, build)
-    screws, preds, where, kinds = _screws(canvas, build, {c.id for c in comps}, groups)
-    regions = find_gaps(canvas.height, proj, closing_mm=gap_closing_mm)
     gaps = _gaps(regions, canvas, pts, pix)
     rig = _rig(proj)
     meta = {
