@@ -180,7 +180,9 @@ class ComponentConfig(BlockConfig):
     family: Literal["hdd", "gpu", "auto"] = Field(
         "hdd", description="device family: keep only its taxonomy classes ('auto' keeps every class of the model)")
     score_threshold: float = Field(0.5, ge=0, le=1, description="minimum detection score")
-    mask_threshold: float = Field(0.5, ge=0, le=1, description="mask probability threshold (pasted at full res)")
+    mask_threshold: float | None = Field(
+        None, ge=0, le=1, description="mask probability threshold (pasted at full res) for every class; None = the "
+        "model card's per-class mask_thresholds (chosen on validation renders), 0.5 for a class it does not list")
     internal_size: int = Field(576, ge=64, le=2048,
                                description="longest side the network sees (px); masks are pasted back at full res")
     tile: bool = Field(False, description="also look at a 2x2 grid of overlapping tiles (small parts; ~5x slower)")

@@ -37,6 +37,41 @@ def test_paste_half_mask_and_clipping():
     assert paste_masks(np.zeros((0, 28, 28)), np.zeros((0, 4)), (10, 10)) == []
 
 
+def test_paste_with_one_threshold_per_mask():
+    ramp = np.tile(np.linspace(0.0, 1.0, 28, dtype=np.float32), (28, 1))  # probability rises left to right
+    probs = np.stack([ramp, ramp])
+    boxes = np.array([[0.0, 0.0, 280.0, 280.0]] * 2)
+    (lo, _), (hi, _) = paste_masks(probs, boxes, (300, 300), threshold=np.array([0.3, 0.7]))
+    assert lo.sum() > hi.sum() > 0
+    assert np.array_equal(lo, paste_masks(probs[:1], boxes[:1], (300, 300), threshold=0.3)[0][0])
+    assert np.array_equal(hi, paste_masks(probs[1:], boxes[1:], (300, 300), threshold=0.7)[0][0])
+
+
+def test_mask_thresholds_come_from_the_card_unless_the_config_says(untrained):
+    from reclaim.components import ComponentSegmenter
+
+    classes = untrained.classes
+    card = {**untrained.card, "mask_thresholds": {classes[1]: 0.35}}
+    seg = ComponentSegmenter(untrained.config, model=(untrained.model, card))
+    got = seg.mask_thresholds(np.array([0, 1, 1]))
+    assert np.allclose(got, [0.5, 0.35, 0.35])
+    forced = ComponentSegmenter(untrained.config.model_copy(update={"mask_threshold": 0.6}),
+                                model=(untrained.model, card))
+    assert np.allclose(forced.mask_thresholds(np.array([0, 1])), [0.6, 0.6])
+    assert seg.mask_thresholds(np.zeros(0, np.int64)).shape == (0,)
+
+
+def test_shipped_card_lists_valid_mask_thresholds():
+    import json
+
+    from reclaim.components.taxonomy import HDD_CLASSES
+    from reclaim.nn.weights import shipped
+
+    card = json.loads(shipped("components").with_suffix(".json").read_text())
+    thr = card.get("mask_thresholds", {})
+    assert set(thr) <= set(HDD_CLASSES) and all(0.0 < v < 1.0 for v in thr.values())
+
+
 @pytest.fixture(scope="module")
 def untrained(tmp_path_factory):
     pytest.importorskip("torch")

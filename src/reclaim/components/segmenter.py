@@ -35,7 +35,7 @@ class Detections(dict):
 
 
 def paste_masks(probs: np.ndarray, boxes_xyxy: np.ndarray, size_hw: tuple[int, int], *,
-                threshold: float = 0.5) -> list[tuple[np.ndarray, tuple[int, int]]]:
+                threshold: float | np.ndarray = 0.5) -> list[tuple[np.ndarray, tuple[int, int]]]:
     """Paste (N, M, M) mask probabilities into their boxes of an image of ``size_hw``.
 
     As torchvision's ``paste_masks_in_image``: the M x M mask is padded by one pixel and its box
@@ -47,7 +47,7 @@ def paste_masks(probs: np.ndarray, boxes_xyxy: np.ndarray, size_hw: tuple[int, i
         probs: (N, M, M) float probabilities in 0..1.
         boxes_xyxy: (N, 4) boxes in pixels of the target image.
         size_hw: (H, W) of the target image.
-        threshold: probability above which a pixel belongs to the mask.
+        threshold: probability above which a pixel belongs to the mask: one for all, or (N,) one per mask.
 
     Returns:
         N pairs ``(crop (h, w) bool, (x0, y0))``; place the crop at column x0, row y0.
@@ -61,7 +61,8 @@ def paste_masks(probs: np.ndarray, boxes_xyxy: np.ndarray, size_hw: tuple[int, i
     M = probs.shape[-1]
     scale = (M + 2.0) / M
     padded = np.pad(np.asarray(probs, np.float32), ((0, 0), (1, 1), (1, 1)))
-    for p, b in zip(padded, np.asarray(boxes_xyxy, np.float64), strict=True):
+    thr = np.broadcast_to(np.asarray(threshold, np.float64), (len(padded),))
+    for p, b, threshold in zip(padded, np.asarray(boxes_xyxy, np.float64), thr, strict=True):
         cx, cy = (b[0] + b[2]) / 2, (b[1] + b[3]) / 2
         hw_, hh = (b[2] - b[0]) / 2 * scale, (b[3] - b[1]) / 2 * scale
         x0, y0 = int(np.floor(cx - hw_)), int(np.floor(cy - hh))
@@ -146,6 +147,14 @@ class ComponentSegmenter:
             self.model, self.card = load_model(path)
             self.version = weights_hash(path)
         self.classes: tuple[str, ...] = tuple(self.card["classes"])
+        card_thr = self.card.get("mask_thresholds", {}) or {}
+        self._class_mask_threshold = np.array(
+            [float(self.config.mask_threshold if self.config.mask_threshold is not None else card_thr.get(c, 0.5))
+             for c in self.classes], np.float64)
+
+    def mask_thresholds(self, labels: np.ndarray) -> np.ndarray:
+        """The mask probability threshold of each detection (by its 0-based class index)."""
+        return self._class_mask_threshold[np.asarray(labels, np.int64)] if len(labels) else np.zeros(0)
 
     # -- raw predictions --------------------------------------------------------------------------
 
@@ -183,7 +192,7 @@ class ComponentSegmenter:
             boxes, scores, labels, probs, _ = self._predict(rgb)
             keep = np.flatnonzero(scores >= cfg.score_threshold)[: cfg.max_detections]
             boxes, scores, labels = boxes[keep], scores[keep], labels[keep]
-            crops = paste_masks(probs[keep], boxes, (H, W), threshold=cfg.mask_threshold)
+            crops = paste_masks(probs[keep], boxes, (H, W), threshold=self.mask_thresholds(labels))
         masks = np.zeros((len(crops), H, W), bool)
         for i, (c, (x0, y0)) in enumerate(crops):
             masks[i, y0:y0 + c.shape[0], x0:x0 + c.shape[1]] = c
@@ -196,7 +205,7 @@ class ComponentSegmenter:
         cfg = self.config
         parts = []
         b, sc, lb, pr, _ = self._predict(rgb)
-        parts.append((b, sc, lb, paste_masks(pr, b, (H, W), threshold=cfg.mask_threshold)))
+        parts.append((b, sc, lb, paste_masks(pr, b, (H, W), threshold=self.mask_thresholds(lb))))
         th, tw = int(np.ceil(H * 0.625)), int(np.ceil(W * 0.625))
         for y0 in (0, H - th):
             for x0 in (0, W - tw):
@@ -206,7 +215,7 @@ class ComponentSegmenter:
                     & ((b[:, 2] < tw - 2) | (x0 + tw >= W)) & ((b[:, 3] < th - 2) | (y0 + th >= H))
                 b, sc, lb, pr = b[ok], sc[ok], lb[ok], pr[ok]
                 b = b + np.array([x0, y0, x0, y0])
-                parts.append((b, sc, lb, paste_masks(pr, b, (H, W), threshold=cfg.mask_threshold)))
+                parts.append((b, sc, lb, paste_masks(pr, b, (H, W), threshold=self.mask_thresholds(lb))))
         boxes = np.concatenate([p[0] for p in parts])
         scores = np.concatenate([p[1] for p in parts])
         labels = np.concatenate([p[2] for p in parts])
