@@ -149,3 +149,15 @@ def test_wire_found_shorter_is_the_same_wire():
     elsewhere = np.roll(full, 300, axis=0)  # the same shape 300 px lower: another wire
     w2 = Wire(id="w", label="wire", mask=elsewhere, polylines=[np.array([[50.0, 404.0], [449.0, 404.0]])])
     assert ("added", "wire_1") in kinds(compare_scenes(prev, prev.replace(wires=[w2])))
+
+
+def test_previous_look_is_offered_within_the_window_only():
+    """What the screw block's hysteresis compares with: the last look, unless a new primary frame starts."""
+    base, _, _ = drive_scene(78)
+    book = Bookkeeper(BookkeepingConfig(window_s=300.0))
+    assert book.previous(0.0) is None
+    book.register(SceneReport(scene=base.replace(wires=[], gaps=[])), timestamp=100.0)
+    prev = book.previous(150.0)
+    assert prev is not None and len(prev.screws) == len(base.screws)
+    assert book.previous(100.0 + 301.0) is None  # too late: a new primary frame
+    assert book.previous(50.0) is None  # earlier than the last look

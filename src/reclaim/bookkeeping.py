@@ -403,6 +403,15 @@ class Bookkeeper:
         if self.path is not None and self.path.exists():
             self._load()
 
+    def previous(self, timestamp: float) -> Scene | None:
+        """The scene of the last look when a look at ``timestamp`` is compared with it (None: a new primary frame)."""
+        if self.last is None or self.last_time is None:
+            return None
+        t = float(timestamp)
+        if t - self.last_time > self.config.window_s or t < self.last_time:
+            return None
+        return self.last.scene
+
     def register(self, report: SceneReport, *, timestamp: float | None = None,
                  action: Affordance | None = None) -> SceneReport:
         """Compare ``report`` with the previous look, return it with stable ids and changes."""

@@ -149,6 +149,11 @@ class ScrewConfig(BlockConfig):
     detector_threshold: float | None = Field(
         None, ge=0, le=1, description="weighted-mean screw score above which a candidate is a screw; "
         "None = the threshold chosen on validation data (model card)")
+    track_threshold: float = Field(
+        0.9, ge=0, le=1, description="hysteresis: a candidate at the place of a screw of the session's previous look "
+        "(within the bookkeeping window) stays a screw from this score on, below the detector threshold a new screw "
+        "needs, so a screw scoring near the threshold does not come and go between looks; the target of the action "
+        "given with the look is not tracked (the look tells whether it is gone); 1 = off")
     type_threshold: float = Field(0.0, ge=0, le=1, description="minimum head-type confidence to report a type")
     type_views: int = Field(
         1, ge=1, le=8, description="head type from this many views of each accepted screw's refined crop (quarter "

@@ -65,6 +65,8 @@ class _Block:
     version: str = ""
     #: an image block that also takes the cloud look (``run(image_obs, cloud_obs)``)
     with_cloud: bool = False
+    #: a block that takes the previous look's scene (``run(..., previous=scene)``)
+    with_previous: bool = False
 
 
 class StateEstimator:
@@ -140,9 +142,17 @@ class StateEstimator:
         results: dict[str, Any] = {}
         t_all = time.perf_counter()
 
+        ts_look = timestamp if timestamp is not None else ((img_obs or cloud_obs).timestamp or time.time())
+        previous = self.book.previous(ts_look) if self.config.bookkeeping.enabled else None
+        if previous is not None and action is not None and action.target:
+            # the look tells whether the action worked: its target needs the full threshold to be still there
+            previous = previous.replace(screws=[s for s in previous.screws if s.id != action.target])
+
         def run(block: _Block, obs: Observation) -> tuple[str, Any, float]:
             t0 = time.perf_counter()
-            out = block.run(obs, cloud_obs if cloud_obs is not obs else None) if block.with_cloud else block.run(obs)
+            kw = {"previous": previous} if block.with_previous else {}
+            out = block.run(obs, cloud_obs if cloud_obs is not obs else None, **kw) if block.with_cloud \
+                else block.run(obs, **kw)
             return block.name, out, time.perf_counter() - t0
 
         jobs = [(b, cloud_obs) for b in self.cloud_blocks if cloud_obs is not None]
@@ -192,8 +202,7 @@ class StateEstimator:
         )
         if self.config.bookkeeping.enabled:
             t0 = time.perf_counter()
-            ts = timestamp if timestamp is not None else ((img_obs or cloud_obs).timestamp or time.time())
-            report = self.book.register(report, timestamp=ts, action=action)
+            report = self.book.register(report, timestamp=ts_look, action=action)
             timings = dict(report.timings)
             timings["bookkeeping"] = time.perf_counter() - t0
         timings["total"] = time.perf_counter() - t_all
@@ -220,7 +229,16 @@ def _screw_block(cfg: EstimatorConfig) -> _Block:
     from .screws import ScrewDetector
 
     det = ScrewDetector(cfg.screws)
-    return _Block("screws", det.run, det.version, with_cloud=True)
+
+    def run(obs: Observation, cloud_obs: Observation | None = None, *, previous: Scene | None = None) -> Entities:
+        # the screws of the previous look keep a lower threshold (hysteresis; ``screws.track_threshold``)
+        track = None
+        if previous is not None and len(previous.screws):
+            track = np.array([[*s.center_xy, s.radius_px] for s in previous.screws
+                              if s.center_xy is not None and s.radius_px], np.float64).reshape(-1, 3)
+        return det.run(obs, cloud_obs, track=track)
+
+    return _Block("screws", run, det.version, with_cloud=True, with_previous=True)
 
 
 def _component_block(cfg: EstimatorConfig) -> _Block:

@@ -126,3 +126,39 @@ def test_pipeline_reads_head_types_at_each_heads_scale_from_the_cloud():
     ratio = np.array([s.radius_mm / s.radius_px for s in screws]) / table
     assert np.median(ratio) == pytest.approx(np.median(heads), abs=0.005)  # not 1.0: the table's scale
     assert (ratio > 0.9).all() and (ratio <= 1.0 + 1e-6).all()
+
+
+def test_a_screw_of_the_previous_look_is_kept_from_the_lower_track_threshold(detector):
+    """Hysteresis: a candidate below the detector threshold stays a screw at a tracked place only."""
+    from reclaim.config import ScrewConfig
+
+    obs, truth = render_scene(np.random.default_rng(_fresh_seeds(1)[0]), size=(1382, 986), cloud=False)
+    mpp = float(truth.metadata["mm_per_px_table"])
+    every = detector.detect(obs.rgb, mm_per_px=mpp, keep_all=True)
+    screws = [s for s in every if s.label == "screw"]
+
+    def apart(c):  # not a second circle on an accepted screw (which the screws' NMS would drop)
+        return all(np.hypot(c.center_xy[0] - s.center_xy[0], c.center_xy[1] - s.center_xy[1]) > c.radius_px + s.radius_px
+                   for s in screws)
+
+    weak = [s for s in every if s.label == "artefact" and apart(s)]
+    assert weak, "a drive has circular artefacts"
+    a = weak[0]  # the strongest rejected candidate away from the screws
+    cfg = ScrewConfig(track_threshold=max(0.0, a.score - 1e-6))
+    det = ScrewDetector(cfg, heatmap=detector.heatmap)
+    plain = det.detect(obs.rgb, mm_per_px=mpp)
+    here = np.array([[*a.center_xy, a.radius_px]])
+    far = here + np.array([[200.0, 150.0, 0.0]])
+    kept = det.detect(obs.rgb, mm_per_px=mpp, track=here)
+    elsewhere = det.detect(obs.rgb, mm_per_px=mpp, track=far)
+
+    def near(ents):
+        return [s for s in ents if np.hypot(s.center_xy[0] - a.center_xy[0], s.center_xy[1] - a.center_xy[1]) < 2]
+
+    assert not near(plain) and not near(elsewhere)
+    (got,) = near(kept)
+    assert got.label == "screw" and got.score < detector.ensemble.threshold and got.head_type is not None
+    assert len(kept) == len(plain) + 1 and len(elsewhere) == len(plain)
+    # the strongest artefact stays out when the track threshold is above its score
+    strict = ScrewDetector(ScrewConfig(track_threshold=min(1.0, a.score + 1e-3)), heatmap=detector.heatmap)
+    assert not near(strict.detect(obs.rgb, mm_per_px=mpp, track=here))

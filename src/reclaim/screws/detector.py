@@ -226,7 +226,8 @@ class ScrewDetector:
 
     def detect(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
                roi_xyxy: tuple[float, float, float, float] | None = None, keep_all: bool = False,
-               head_scale: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> Entities:
+               head_scale: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+               track: np.ndarray | None = None) -> Entities:
         """Screws in ``rgb`` (H, W, 3 uint8) as :class:`Screw` entities, strongest first.
 
         Args:
@@ -237,6 +238,9 @@ class ScrewDetector:
             head_scale: ``(centres, radii) -> (N,)`` mm per px at each accepted head (NaN: not
                 known, ``mm_per_px`` is used), e.g. :func:`head_scales` from a depth map; the head
                 type and ``radius_mm`` are read at it.
+            track: (K, 3) centres and radii (x, y, r in pixels) of the screws of the previous look:
+                a candidate whose refined centre lies within the larger of the two radii of one of
+                them is a screw from ``cfg.track_threshold`` on (hysteresis).
         """
         t0 = time.perf_counter()
         cands = self.candidates(rgb, mm_per_px=mm_per_px, roi_xyxy=roi_xyxy)
@@ -253,6 +257,11 @@ class ScrewDetector:
         xy = cands.center_xy + pred.offset[:, :2] * r[:, None]
         rr = r * np.exp(np.clip(pred.offset[:, 2], -0.7, 0.7))
         is_screw = score >= self.ensemble.threshold
+        if track is not None and len(track) and self.cfg.track_threshold < self.ensemble.threshold:
+            tr = np.asarray(track, np.float64).reshape(-1, 3)
+            d = np.linalg.norm(xy[:, None, :] - tr[None, :, :2], axis=2)
+            near = (d <= np.maximum(rr[:, None], tr[None, :, 2])).any(axis=1)
+            is_screw |= near & (score >= self.cfg.track_threshold)
         # second look: the accepted candidates cropped again on their refined circles, so the head
         # type sees a better centre and scale (the sizes of one drive differ by ~15 %)
         acc = np.flatnonzero(is_screw)
@@ -314,11 +323,12 @@ class ScrewDetector:
             p = self.ensemble.predict({s: turned(c) for s, c in self._crops(rgb, xy, rr).items()}, rmm)
         return p.type_probs.reshape(views, n, -1).mean(axis=0)
 
-    def run(self, obs: Observation, cloud_obs: Observation | None = None) -> Entities:
+    def run(self, obs: Observation, cloud_obs: Observation | None = None, *, track: np.ndarray | None = None
+            ) -> Entities:
         """The pipeline's call: detect in ``obs.rgb`` with the scale from its rig, the head types read
         at each head's own scale where ``obs.depth`` or ``cloud_obs`` (through the rig) gives its depth,
-        elsewhere at the scale ``head_height_mm`` above the table.
+        elsewhere at the scale ``head_height_mm`` above the table; ``track``: see :meth:`detect`.
         """
         head = head_scale_fn(obs, cloud_obs=cloud_obs, head_height_mm=self.cfg.head_height_mm)
-        return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs), head_scale=head)
+        return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs), head_scale=head, track=track)
 
