@@ -152,8 +152,9 @@ def test_a_screw_of_the_previous_look_is_kept_from_the_lower_track_threshold(det
     kept = det.detect(obs.rgb, mm_per_px=mpp, track=here)
     elsewhere = det.detect(obs.rgb, mm_per_px=mpp, track=far)
 
-    def near(ents):
-        return [s for s in ents if np.hypot(s.center_xy[0] - a.center_xy[0], s.center_xy[1] - a.center_xy[1]) < 2]
+    def near(ents):  # a promoted candidate is refined once more: its centre moves (up to ~0.45 r seen)
+        tol = max(3.0, a.radius_px)  # the other screws are further than r + their radius (apart)
+        return [s for s in ents if np.hypot(s.center_xy[0] - a.center_xy[0], s.center_xy[1] - a.center_xy[1]) < tol]
 
     assert not near(plain) and not near(elsewhere)
     (got,) = near(kept)
