@@ -62,13 +62,13 @@ def paste_masks(probs: np.ndarray, boxes_xyxy: np.ndarray, size_hw: tuple[int, i
     scale = (M + 2.0) / M
     padded = np.pad(np.asarray(probs, np.float32), ((0, 0), (1, 1), (1, 1)))
     thr = np.broadcast_to(np.asarray(threshold, np.float64), (len(padded),))
-    for p, b, threshold in zip(padded, np.asarray(boxes_xyxy, np.float64), thr, strict=True):
+    for p, b, t in zip(padded, np.asarray(boxes_xyxy, np.float64), thr, strict=True):
         cx, cy = (b[0] + b[2]) / 2, (b[1] + b[3]) / 2
         hw_, hh = (b[2] - b[0]) / 2 * scale, (b[3] - b[1]) / 2 * scale
         x0, y0 = int(np.floor(cx - hw_)), int(np.floor(cy - hh))
         w = max(int(np.ceil(cx + hw_)) - x0, 1)
         h = max(int(np.ceil(cy + hh)) - y0, 1)
-        m = cv2.resize(p, (w, h), interpolation=cv2.INTER_LINEAR) > threshold
+        m = cv2.resize(p, (w, h), interpolation=cv2.INTER_LINEAR) > t
         cx0, cy0 = max(x0, 0), max(y0, 0)
         cx1, cy1 = min(x0 + w, W), min(y0 + h, H)
         if cx1 <= cx0 or cy1 <= cy0:

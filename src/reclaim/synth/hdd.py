@@ -146,19 +146,16 @@ class _Builder:
 
     def local_mask(self, lay: Layer, polys: list[np.ndarray], h_mm: float) -> np.ndarray:
         """Rasterise polygons into a layer's own patch (bool, same shape)."""
-        m = np.zeros(lay.height.shape, np.uint8)
-        off = np.array([lay.x0 + 0.5, lay.y0 + 0.5])
-        pts = [np.round((self.c.proj.to_px(self.dev(p), h_mm * 1e-3) - off) * 16).astype(np.int32) for p in polys]
-        cv2.fillPoly(m, pts, 1, cv2.LINE_8, 4)
-        return m.astype(bool)
+        H, W = lay.height.shape
+        return self.local_window(lay, polys, h_mm, within=(slice(0, H), slice(0, W)))[1]
 
     def local_window(self, lay: Layer, polys: list[np.ndarray], h_mm: float, *,
                      within: tuple[slice, slice] | None = None) -> tuple[tuple[slice, slice], np.ndarray] | None:
         """Rasterise small polygons into the window of a layer's patch that bounds them.
 
-        The pixels are the same as :meth:`local_mask`'s (same fixed-point vertices, shifted by
-        whole pixels), but only the window is drawn, so a 1 mm part on a 300 mm board costs a
-        few pixels instead of the board's patch.
+        The vertices are in fixed point and shifted by whole pixels, so the window holds the
+        pixels the whole patch would (:meth:`local_mask` is this over the whole patch), and a
+        1 mm part on a 300 mm board costs a few pixels instead of the board's patch.
 
         Args:
             lay: the layer whose patch is drawn in.
