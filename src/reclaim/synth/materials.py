@@ -41,6 +41,7 @@ __all__ = [
     "random_lighting",
     "shade",
     "camera_effects",
+    "random_camera",
 ]
 
 
@@ -657,3 +658,18 @@ def camera_effects(rng: np.random.Generator, radiance: np.ndarray, *, light: Lig
         if ok:
             img = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
     return np.ascontiguousarray(img)
+
+
+def random_camera(rng: np.random.Generator, noise_rng: np.random.Generator, radiance: np.ndarray, *,
+                  light: Lighting, noisy: bool = True, exposure: tuple[float, float] = (0.85, 1.15),
+                  blur_px: tuple[float, float] = (0.4, 1.2)) -> np.ndarray:
+    """:func:`camera_effects` with settings drawn from ``rng`` (exposure, noise, blur, vignetting,
+    JPEG quality), the noise itself from ``noise_rng``; ``noisy=False``: a clean camera (slight
+    blur only, no noise, vignetting or JPEG).
+    """
+    if not noisy:
+        return camera_effects(noise_rng, radiance, light=light, noise=0.0, blur_px=0.5, vignette=0.0,
+                              jpeg_quality=None)
+    return camera_effects(noise_rng, radiance, light=light, exposure=float(rng.uniform(*exposure)),
+                          noise=float(rng.uniform(0.004, 0.02)), blur_px=float(rng.uniform(*blur_px)),
+                          vignette=float(rng.uniform(0.05, 0.35)), jpeg_quality=int(rng.integers(70, 96)))

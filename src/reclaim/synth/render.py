@@ -25,7 +25,7 @@ from ..scene import Camera, Component, Gap, Observation, Predicate, Rig, Scene, 
 from .board import BOARD_SIZE_MM, BOARD_STAGES, build_board
 from .gpu import GPU_STAGES, build_gpu, gpu_footprint
 from .hdd import HDD_STAGES, Edit, HDDBuild, build_hdd
-from .materials import BACKGROUNDS, Lighting, background, camera_effects, random_lighting, room_environment, shade
+from .materials import BACKGROUNDS, Lighting, background, random_camera, random_lighting, room_environment, shade
 from .scene2d import Canvas, GapRegion, Projector, find_gaps
 
 __all__ = ["Rendered", "render", "render_scene", "camera_and_pose", "FAMILIES", "STAGES", "LIGHTINGS", "SENSORS"]
@@ -331,12 +331,7 @@ def _photo_and_cloud(rng: np.random.Generator, nrng: np.random.Generator, canvas
     # appearance (the albedo buffer is consumed by shading)
     radiance = shade(canvas.height, canvas.albedo.copy(), canvas.gloss, canvas.mirror, light=light, env=env,
                      px_per_mm=proj.px_per_mm(0.0))
-    if camera_noise:
-        rgb = camera_effects(nrng, radiance, light=light, exposure=float(rng.uniform(0.85, 1.15)),
-                             noise=float(rng.uniform(0.004, 0.02)), blur_px=float(rng.uniform(0.4, 1.2)),
-                             vignette=float(rng.uniform(0.05, 0.35)), jpeg_quality=int(rng.integers(70, 96)))
-    else:
-        rgb = camera_effects(nrng, radiance, light=light, noise=0.0, blur_px=0.5, vignette=0.0, jpeg_quality=None)
+    rgb = random_camera(rng, nrng, radiance, light=light, noisy=camera_noise)
     depth, pts, pix = _sensor(nrng, clean_depth, canvas, noise=sensor_noise, n_points=n_points)
     return rgb, depth, pts, pix
 

@@ -33,8 +33,8 @@ from ..errors import InputError
 from .materials import (
     BACKGROUNDS,
     background,
-    camera_effects,
     material_patch,
+    random_camera,
     random_lighting,
     room_environment,
     shade,
@@ -561,12 +561,7 @@ def render_wire_scene(rng: np.random.Generator, *, size: tuple[int, int] = (704,
     env = room_environment(rng)
     radiance = shade(canvas.height, canvas.albedo.copy(), canvas.gloss, canvas.mirror, light=light, env=env,
                      px_per_mm=ppm)
-    if camera_noise:
-        rgb = camera_effects(rng, radiance, light=light, exposure=float(rng.uniform(0.8, 1.2)),
-                             noise=float(rng.uniform(0.004, 0.02)), blur_px=float(rng.uniform(0.3, 1.2)),
-                             vignette=float(rng.uniform(0.05, 0.35)), jpeg_quality=int(rng.integers(70, 96)))
-    else:
-        rgb = camera_effects(rng, radiance, light=light, noise=0.0, blur_px=0.5, vignette=0.0, jpeg_quality=None)
+    rgb = random_camera(rng, rng, radiance, light=light, noisy=camera_noise, exposure=(0.8, 1.2), blur_px=(0.3, 1.2))
     owner = canvas.owner
     wire = np.isin(owner, np.asarray(wires, np.int32)) if wires else np.zeros(owner.shape, bool)
     pipe = np.isin(owner, np.asarray(pipes, np.int32)) if pipes else np.zeros(owner.shape, bool)
