@@ -4,7 +4,10 @@
 Prints one JSON line. Targets: >= 2 scenes/s at 1382x986 with cloud, <= 2 s at 4608x3288, on
 2 cores. The machine may be shared: ``load_avg`` is printed with the figures.
 
-    .venv/bin/python benchmarks/bench_synth.py [--n 12] [--big 3] [--gpu 4] [--stream 20]
+    .venv/bin/python benchmarks/bench_synth.py [--n 12] [--big 8] [--gpu 4] [--gpu-big 4] [--stream 20]
+
+The 4608x3288 figures vary with the scene (a closed drive's lid, a card's shroud and fans cost
+most), so they are the median and the slowest of several seeds.
 """
 
 from __future__ import annotations
@@ -26,7 +29,8 @@ from reclaim.synth.writer import SampleWriter
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=12, help="scenes at 1382x986")
-    ap.add_argument("--big", type=int, default=3, help="scenes at 4608x3288")
+    ap.add_argument("--big", type=int, default=8, help="drive scenes at 4608x3288")
+    ap.add_argument("--gpu-big", type=int, default=4, help="graphics-card scenes at 4608x3288")
     ap.add_argument("--stream", type=int, default=20, help="scenes streamed to disk (all outputs)")
     ap.add_argument("--gpu", type=int, default=4, help="graphics-card scenes at 1382x986")
     a = ap.parse_args()
@@ -42,6 +46,11 @@ def main() -> None:
         t0 = time.perf_counter()
         render_scene(np.random.default_rng(100 + i), size=(4608, 3288))
         big.append(time.perf_counter() - t0)
+    gpu_big = []
+    for i in range(a.gpu_big):
+        t0 = time.perf_counter()
+        render_scene(np.random.default_rng(300 + i), "gpu", size=(4608, 3288))
+        gpu_big.append(time.perf_counter() - t0)
     gpu = []
     for i in range(a.gpu):
         t0 = time.perf_counter()
@@ -64,6 +73,9 @@ def main() -> None:
         "min_s_1382x986": round(min(t), 3),
         "median_s_4608x3288": round(statistics.median(big), 3) if big else None,
         "min_s_4608x3288": round(min(big), 3) if big else None,
+        "max_s_4608x3288": round(max(big), 3) if big else None,
+        "median_s_gpu_4608x3288": round(statistics.median(gpu_big), 3) if gpu_big else None,
+        "max_s_gpu_4608x3288": round(max(gpu_big), 3) if gpu_big else None,
         "median_s_gpu_1382x986": round(statistics.median(gpu), 3) if gpu else None,
         "stream_scenes_per_s_all_outputs": round(a.stream / stream_s, 2),
         "peak_rss_mb": round(rss1 / 1024, 1),

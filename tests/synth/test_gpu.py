@@ -155,3 +155,48 @@ def test_local_window_draws_the_pixels_of_local_mask():
         assert np.array_equal(b.local_mask(lay, [rect_mm(x, y, x + 0.3, y + h)], 2.0)[sl], cap)
         hits += int(m.any())
     assert hits > 50
+
+
+def test_disc_and_windowed_device_xy_match_the_whole_patch():
+    """``disc`` is ``local_rho < r`` cut to the disc's window; ``_device_xy`` gives the same numbers in a window."""
+    from reclaim.synth.gpu import _device_xy
+    from reclaim.synth.hdd import _Builder
+
+    r = _render(29, size=(1382, 986))
+    rng = np.random.default_rng(6)
+    L, Wd = 250.0, 110.0
+    b = _Builder(r.canvas, rng, L, Wd)
+    lay = max(r.canvas.layers, key=lambda la: la.height.size)
+    xs, ys = _device_xy(b, lay, 2.0)
+    inside = 0
+    for _ in range(60):
+        c = (float(rng.uniform(-10, L + 10)), float(rng.uniform(-10, Wd + 10)))
+        rad = float(rng.uniform(0.3, 8.0))
+        full = b.local_rho(lay, c, 2.0) < rad
+        d = b.disc(lay, c, rad, 2.0)
+        if d is None:
+            assert not full.any()
+            continue
+        win, m = d
+        got = np.zeros_like(full)
+        got[win] = m
+        assert np.array_equal(got, full)
+        inside += int(m.any())
+        wx, wy = _device_xy(b, lay, 2.0, window=win)
+        assert np.array_equal(wx, xs[win]) and np.array_equal(wy, ys[win])
+    assert inside > 20
+
+
+def test_copy_where_is_numpys_masked_copy():
+    from reclaim.synth.scene2d import copy_where
+
+    rng = np.random.default_rng(3)
+    for shape, dtype in (((40, 50, 3), np.float32), ((40, 50), np.float32), ((40, 50), np.uint8),
+                         ((40, 50), np.float64), ((40, 50), np.int32)):
+        big = (rng.random((60, 70) + shape[2:]) * 100).astype(dtype)
+        src = (rng.random(shape) * 100).astype(dtype)
+        win = rng.random(shape[:2]) < 0.4
+        want = big.copy()
+        np.copyto(want[10:50, 5:55], src, where=win if src.ndim == 2 else win[..., None])
+        copy_where(big[10:50, 5:55], src, win)  # into a view of a larger array, in place
+        assert np.array_equal(big, want), (shape, dtype)

@@ -107,11 +107,16 @@ def _axis_px(b: _Builder, h_mm: float) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return o, ex / np.linalg.norm(ex), ey / np.linalg.norm(ey)
 
 
-def _device_xy(b: _Builder, lay: Layer, h_mm: float) -> tuple[np.ndarray, np.ndarray]:
-    """Device mm coordinates (x, y) of every pixel of a layer's patch (at height ``h_mm``)."""
+def _device_xy(b: _Builder, lay: Layer, h_mm: float, *, window: tuple[slice, slice] | None = None,
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Device mm coordinates (x, y) of every pixel of a layer's patch (or of ``window`` of it)."""
     o, ex, ey = _axis_px(b, h_mm)
     ppm = b.c.proj.px_per_mm(h_mm * 1e-3)
-    xx, yy = b.c.grid(lay.x0, lay.y0, *lay.height.shape)
+    if window is None:
+        xx, yy = b.c.grid(lay.x0, lay.y0, *lay.height.shape)
+    else:
+        r0, c0 = window[0].start, window[1].start
+        xx, yy = b.c.grid(lay.x0 + c0, lay.y0 + r0, window[0].stop - r0, window[1].stop - c0)
     dx, dy = xx - np.float32(o[0]), yy - np.float32(o[1])
     return ((dx * ex[0] + dy * ex[1]) / ppm).astype(np.float32), ((dx * ey[0] + dy * ey[1]) / ppm).astype(np.float32)
 
@@ -132,34 +137,52 @@ def _traces(b: _Builder, lay: Layer, rng: np.random.Generator, n: int, *, streng
             a += rng.choice([-1, 1]) * math.pi / 4
         cv2.polylines(tr, [np.int32(np.array(pts) * 16)], False, 255, max(1, int(width_mm * ppm)), cv2.LINE_AA, 4)
         cv2.circle(tr, tuple(int(v * 16) for v in pts[-1]), int(0.45 * ppm * 16), 255, -1, cv2.LINE_AA, 4)
-    a = (tr.astype(np.float32) / 255.0)[..., None]
-    lay.albedo = (lay.albedo * (1 + strength * a) + 0.02 * a).astype(np.float32)
+    ys, xs = np.nonzero(tr)  # elsewhere the albedo stays as it is
+    a = (tr[ys, xs].astype(np.float32) / 255.0)[..., None]
+    lay.albedo[ys, xs] = lay.albedo[ys, xs] * (1 + strength * a) + 0.02 * a
 
 
 def _bus(b: _Builder, lay: Layer, rng: np.random.Generator, p0, p1, n: int, pitch_mm: float, h_mm: float) -> None:
     """A bundle of parallel traces (the memory bus) from ``p0`` to ``p1`` (device mm), with a jog."""
     h, w = lay.height.shape
-    tr = np.zeros((h, w), np.uint8)
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
     d = p1 - p0
     nrm = np.array([-d[1], d[0]]) / (np.linalg.norm(d) + 1e-9)
     mid = p0 + d * rng.uniform(0.3, 0.7)
     ppm = b.c.proj.px_per_mm(h_mm * 1e-3)
+    lines = []
     for k in range(n):
         off = (k - (n - 1) / 2) * pitch_mm * nrm
         pts = [p0 + off, mid + off + d * 0.05 * math.sin(k), p1 + off]
         px = np.array([b.px(tuple(q), h_mm) for q in pts]) - [lay.x0, lay.y0]
-        cv2.polylines(tr, [np.int32(px * 16)], False, 255, 1, cv2.LINE_AA, 4)
-    a = (tr.astype(np.float32) / 255.0 * max(0.3, min(1.0, 0.25 * ppm)))[..., None]
-    lay.albedo = (lay.albedo * (1 + 0.28 * a)).astype(np.float32)
+        lines.append(np.int32(px * 16))
+    # drawn in the window that bounds the lines (shifted by whole pixels: the same pixels)
+    allp = np.concatenate(lines) // 16
+    c0, r0 = max(0, int(allp[:, 0].min()) - 2), max(0, int(allp[:, 1].min()) - 2)
+    c1, r1 = min(w, int(allp[:, 0].max()) + 3), min(h, int(allp[:, 1].max()) + 3)
+    if c1 <= c0 or r1 <= r0:
+        return
+    tr = np.zeros((r1 - r0, c1 - c0), np.uint8)
+    shift = np.int32([c0 * 16, r0 * 16])
+    for q in lines:
+        cv2.polylines(tr, [q - shift], False, 255, 1, cv2.LINE_AA, 4)
+    ys, xs = np.nonzero(tr)
+    a = (tr[ys, xs].astype(np.float32) / 255.0 * max(0.3, min(1.0, 0.25 * ppm)))[..., None]
+    ys += r0
+    xs += c0
+    lay.albedo[ys, xs] = lay.albedo[ys, xs] * (1 + 0.28 * a)
 
 
 def _silk_box(b: _Builder, lay: Layer, box, h_mm: float, color, *, width_mm: float = 0.25) -> None:
     """A silkscreen outline around a device-mm box."""
     x0, y0, x1, y1 = box
-    outer = b.local_mask(lay, [rect_mm(x0, y0, x1, y1)], h_mm)
-    inner = b.local_mask(lay, [rect_mm(x0 + width_mm, y0 + width_mm, x1 - width_mm, y1 - width_mm)], h_mm)
-    _paint(lay, outer & ~inner, color)
+    r = b.local_window(lay, [rect_mm(x0, y0, x1, y1)], h_mm)
+    if r is None:
+        return
+    win, outer = r
+    inner = b.local_window(lay, [rect_mm(x0 + width_mm, y0 + width_mm, x1 - width_mm, y1 - width_mm)], h_mm,
+                           within=win)[1]
+    _paint(lay, outer & ~inner, color, window=win)
 
 
 def _passives(b: _Builder, lay: Layer, rng: np.random.Generator, n: int, box, h_mm: float, *,
@@ -190,17 +213,21 @@ def _chip(b: _Builder, lay: Layer, rng: np.random.Generator, box, h_mm: float, *
           pins: str = "none", text: bool = True) -> None:
     """A small IC drawn into a layer (epoxy block, pins, print)."""
     x0, y0, x1, y1 = box
-    m = b.local_mask(lay, [rect_mm(x0, y0, x1, y1, chamfer=0.2)], h_mm)
-    if pins != "none":
-        if pins == "two":
-            pm = b.local_mask(lay, [rect_mm(x0 + 0.4, y0 - 0.8, x1 - 0.4, y1 + 0.8)], h_mm)
-        else:
-            pm = b.local_mask(lay, [rect_mm(x0 - 0.8, y0 + 0.4, x1 + 0.8, y1 - 0.4),
-                                    rect_mm(x0 + 0.4, y0 - 0.8, x1 - 0.4, y1 + 0.8)], h_mm)
-        xs, ys = _device_xy(b, lay, h_mm)
-        comb = (np.mod(xs + ys, 0.65) < 0.35) & pm & ~m
-        _paint(lay, comb, (0.74, 0.74, 0.70), gloss=0.85, dh_mm=0.2)
-    _paint(lay, m, np.float32([0.075, 0.075, 0.08]) * np.float32(rng.uniform(0.8, 1.3)), gloss=0.3, dh_mm=dh_mm)
+    body = rect_mm(x0, y0, x1, y1, chamfer=0.2)
+    rows = [rect_mm(x0 - 0.8, y0 + 0.4, x1 + 0.8, y1 - 0.4), rect_mm(x0 + 0.4, y0 - 0.8, x1 - 0.4, y1 + 0.8)]
+    r = b.local_window(lay, [body, *rows], h_mm)  # the window that holds the body and every pin row
+    if r is None:  # off the patch: nothing to draw, the same numbers drawn
+        rng.uniform(0.8, 1.3)
+    else:
+        win = r[0]
+        m = b.local_window(lay, [body], h_mm, within=win)[1]
+        if pins != "none":
+            pm = b.local_window(lay, rows[1:] if pins == "two" else rows, h_mm, within=win)[1]
+            xs, ys = _device_xy(b, lay, h_mm, window=win)
+            comb = (np.mod(xs + ys, 0.65) < 0.35) & pm & ~m
+            _paint(lay, comb, (0.74, 0.74, 0.70), gloss=0.85, dh_mm=0.2, window=win)
+        _paint(lay, m, np.float32([0.075, 0.075, 0.08]) * np.float32(rng.uniform(0.8, 1.3)), gloss=0.3, dh_mm=dh_mm,
+               window=win)
     if text and (x1 - x0) > 3 and (y1 - y0) > 3:
         b.text(lay, (x0 + 0.6, y0 + 0.6, x1 - 0.6, y0 + (y1 - y0) * 0.65), h_mm + dh_mm, lines=2,
                color=(0.5, 0.5, 0.5))
@@ -454,7 +481,9 @@ def _pcb(b: _Builder, rng: np.random.Generator, card: _Card, mask: str, h_mm: fl
     while x < c.fx1 - 0.6:
         if abs(x - (c.fx0 + 11.65)) > 1.2:
             y_top = c.py1 + (0.6 if k % 4 == 1 else 1.6)
-            fm |= b.local_mask(pcb, [rect_mm(x, y_top, x + 0.7, c.py1 + c.fing_h - 0.6)], h_mm)
+            r = b.local_window(pcb, [rect_mm(x, y_top, x + 0.7, c.py1 + c.fing_h - 0.6)], h_mm)
+            if r is not None:
+                fm[r[0]] |= r[1]
         x += 1.0
         k += 1
     _paint(pcb, fm, (0.78, 0.58, 0.22), gloss=0.9, mirror=0.25, dh_mm=0.03)
@@ -505,8 +534,9 @@ def _front(b: _Builder, rng: np.random.Generator, c: _Card, mask: str, *, shroud
     # the die's mounting holes and the cooler's, with copper rings; silkscreen circles, fiducials
     for p in c.holes:
         if not any(a0 - 3 < p[0] < a1 + 3 and b0 - 3 < p[1] < b1 + 3 for a0, b0, a1, b1 in avoid):
-            ring = b.local_rho(pcb, p, h) < 3.2
-            _paint(pcb, ring, (0.66, 0.62, 0.5), gloss=0.7)
+            r = b.disc(pcb, p, 3.2, h)
+            if r is not None:
+                _paint(pcb, r[1], (0.66, 0.62, 0.5), gloss=0.7, window=r[0])
             b.host_artefact(pcb, p, "empty_hole", float(rng.uniform(2.4, 3.0)), h)
     for _ in range(int(rng.integers(1, 5))):
         b.host_artefact(pcb, (rng.uniform(c.px0 + 20, c.px1 - 6), rng.uniform(c.py0 + 4, c.py1 - 4)),
@@ -842,10 +872,12 @@ def _cooler(b: _Builder, rng: np.random.Generator, c: _Card, *, finish: str, typ
         _paint(sh, (band == j) & ~edge, (0.62, 0.63, 0.64), gloss=0.5, mirror=0.12, tone=0.015, rng=rng)
     # raised rings around the fan openings, a border lip
     for fc, ro in c.fans:
-        rr = b.local_rho(sh, fc, c.shroud_h)
-        ring = (rr < ro + float(rng.uniform(1.5, 3.0)))
-        _paint(sh, ring, None, dh_mm=0.7)
-        sh.albedo[ring & on] *= np.float32(rng.uniform(0.7, 1.3))
+        d = b.disc(sh, fc, ro + float(rng.uniform(1.5, 3.0)), c.shroud_h)
+        k_alb = np.float32(rng.uniform(0.7, 1.3))
+        if d is not None:
+            win, ring = d
+            _paint(sh, ring, None, dh_mm=0.7, window=win)
+            sh.albedo[win][ring & on[win]] *= k_alb
     lip = ~b.local_mask(sh, [rect_mm(c.sx0 + 1.5, c.sy0 + 1.5, c.sx1 - 1.5, c.sy1 - 1.5, chamfer=8.0)], c.shroud_h)
     _paint(sh, lip, None, dh_mm=-0.6)
     del ppm
@@ -926,7 +958,9 @@ def _back(b: _Builder, rng: np.random.Generator, c: _Card, mask: str, *, finish:
             joints.append((x0 + 4.0, y0 + 1.0 + j * 2.2, 0.45))
             joints.append((x1 - 3.0, y0 + 1.0 + j * 2.2, 0.45))
     for x, y, r in joints:
-        _paint(pcb, b.local_rho(pcb, (x, y), h) < r, (0.78, 0.78, 0.76), gloss=0.9, mirror=0.2, dh_mm=0.5)
+        d = b.disc(pcb, (x, y), r, h)
+        if d is not None:
+            _paint(pcb, d[1], (0.78, 0.78, 0.76), gloss=0.9, mirror=0.2, dh_mm=0.5, window=d[0])
     _passives(b, pcb, rng, int(rng.integers(120, 260)), (c.px0 + 18, c.py0 + 2, c.px1 - 3, c.py1 - 2), h,
               avoid=[(c.xd - P / 2, c.yd - P / 2, c.xd + P / 2, c.yd + P / 2)])
     for _ in range(int(rng.integers(8, 16))):

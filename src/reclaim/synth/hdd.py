@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from .materials import material_patch, value_noise
-from .scene2d import NEG, Canvas, Layer, circle_mm, rect_mm
+from .scene2d import NEG, Canvas, Layer, circle_mm, copy_where, rect_mm
 from .screwheads import HEAD_TYPE_NAMES, HEAD_TYPES, apply_host_artefact, artefact_layer, screw_layer
 
 __all__ = ["HDD_CLASSES", "HDD_STAGES", "HDDBuild", "Edit", "build_hdd"]
@@ -140,7 +140,7 @@ class _Builder:
             cxy = (u[0] - x0, u[1] - y0)
         albedo, gloss, mirror = material_patch(self.rng, material, hh, ww, px_per_mm=ppm,
                                                angle_rad=self.angle(brush_local), center_xy=cxy, color=color)
-        height = np.where(m, np.float32(h_m), NEG).astype(np.float32)
+        height = np.where(m, np.float32(h_m), NEG)  # float32
         return Layer(self.name(label) if label else self.name(kind), label, kind, x0, y0, height, albedo, gloss,
                      mirror, {"h_mm": h_mm, "material": material})
 
@@ -183,13 +183,38 @@ class _Builder:
         cv2.fillPoly(m, [q - shift for q in pts], 1, cv2.LINE_8, 4)
         return within, m.astype(bool)
 
-    def local_rho(self, lay: Layer, center_mm: tuple[float, float], h_mm: float) -> np.ndarray:
-        """Distance (mm) of each patch pixel from a device point."""
+    def local_rho(self, lay: Layer, center_mm: tuple[float, float], h_mm: float, *,
+                  window: tuple[slice, slice] | None = None) -> np.ndarray:
+        """Distance (mm) of each patch pixel (or each pixel of ``window``) from a device point."""
         u = self.px(center_mm, h_mm)
-        xx, yy = self.c.grid(lay.x0, lay.y0, *lay.height.shape)
+        if window is None:
+            xx, yy = self.c.grid(lay.x0, lay.y0, *lay.height.shape)
+        else:
+            r0, c0 = window[0].start, window[1].start
+            xx, yy = self.c.grid(lay.x0 + c0, lay.y0 + r0, window[0].stop - r0, window[1].stop - c0)
         ppm = self.c.proj.px_per_mm(h_mm * 1e-3)
-        return (np.sqrt((xx - np.float32(u[0])) ** 2 + (yy - np.float32(u[1])) ** 2) / np.float32(ppm)).astype(
-            np.float32)
+        r = (xx - np.float32(u[0])) ** 2 + (yy - np.float32(u[1])) ** 2  # (h, w) float32
+        np.sqrt(r, out=r)
+        r /= np.float32(ppm)
+        return r
+
+    def disc(self, lay: Layer, center_mm: tuple[float, float], r_mm: float, h_mm: float,
+             ) -> tuple[tuple[slice, slice], np.ndarray] | None:
+        """``local_rho(...) < r_mm`` over the window of the patch that bounds the disc.
+
+        Returns:
+            ((row slice, column slice), bool mask of that window), or None when the disc misses
+            the patch. The pixels are those of ``local_rho(lay, center_mm, h_mm) < r_mm``.
+        """
+        u = self.px(center_mm, h_mm)
+        rp = r_mm * self.c.proj.px_per_mm(h_mm * 1e-3)
+        H, W = lay.height.shape
+        c0, r0 = max(0, int(math.floor(u[0] - lay.x0 - rp)) - 2), max(0, int(math.floor(u[1] - lay.y0 - rp)) - 2)
+        c1, r1 = min(W, int(math.ceil(u[0] - lay.x0 + rp)) + 3), min(H, int(math.ceil(u[1] - lay.y0 + rp)) + 3)
+        if c1 <= c0 or r1 <= r0:
+            return None
+        win = (slice(r0, r1), slice(c0, c1))
+        return win, self.local_rho(lay, center_mm, h_mm, window=win) < r_mm
 
     def shift_px(self, label: str, h_mm: float) -> tuple[int, int]:
         """The image shift (px) of a part moved by the edit (0, 0 when it stays)."""
@@ -351,11 +376,13 @@ class _Builder:
             p1 = (int((x - math.cos(a) * l_ / 2) * 16), int((y - math.sin(a) * l_ / 2) * 16))
             p2 = (int((x + math.cos(a) * l_ / 2) * 16), int((y + math.sin(a) * l_ / 2) * 16))
             cv2.line(m, p1, p2, int(self.rng.integers(90, 255)), 1, cv2.LINE_AA, 4)
-        a = (m.astype(np.float32) / 255.0) * np.isfinite(lay.height)
         sign = 1.0 if self.rng.random() < 0.6 else -1.0
-        lay.albedo *= (1.0 + sign * strength * a)[..., None]
+        # only the drawn pixels change (elsewhere the factor is exactly 1)
+        ys, xs = np.nonzero(m)
+        a = (m[ys, xs].astype(np.float32) / 255.0) * np.isfinite(lay.height[ys, xs])
+        lay.albedo[ys, xs] *= (1.0 + sign * strength * a)[..., None]
         if mirror_drop:
-            lay.mirror *= 1.0 - mirror_drop * a
+            lay.mirror[ys, xs] *= 1.0 - mirror_drop * a
 
     def specks(self, lay: Layer, n: int, *, r_px: float = 1.2, bright: bool = True) -> None:
         h, w = lay.height.shape
@@ -366,11 +393,14 @@ class _Builder:
         rr = self.rng.uniform(0.5, 1.5, n) * r_px
         for (x, y), r in zip(pts, rr, strict=True):
             cv2.circle(m, (int(x * 16), int(y * 16)), max(8, int(r * 16)), 255, -1, cv2.LINE_AA, 4)
-        a = (m.astype(np.float32) / 255.0 * np.isfinite(lay.height))[..., None]
+        ys, xs = np.nonzero(m)
+        a = (m[ys, xs].astype(np.float32) / 255.0 * np.isfinite(lay.height[ys, xs]))[..., None]
         col = np.float32(0.95 if bright else 0.15)
-        lay.albedo *= 1 - a
-        lay.albedo += a * col
-        lay.mirror *= 1 - a[..., 0]
+        alb = lay.albedo[ys, xs]
+        alb *= 1 - a
+        alb += a * col
+        lay.albedo[ys, xs] = alb
+        lay.mirror[ys, xs] *= 1 - a[..., 0]
 
     def text(self, lay: Layer, box_mm: tuple[float, float, float, float], h_mm: float, *, lines: int,
              color=(0.1, 0.1, 0.1), barcode: bool = False) -> None:
@@ -414,10 +444,19 @@ class _Builder:
         dst = np.float32([self.px((xa, ya), h_mm), self.px((xb, ya), h_mm), self.px((xa, yb), h_mm)])
         dst -= np.float32([lay.x0, lay.y0])
         M = cv2.getAffineTransform(src, dst)
-        warped = cv2.warpAffine(img, M, (w, h), flags=cv2.INTER_LINEAR)
-        a = (warped.astype(np.float32) / 255.0 * np.isfinite(lay.height))[..., None]
-        lay.albedo *= 1 - a
-        lay.albedo += a * np.asarray(color, np.float32)
+        # warp into the window of the patch that the print covers, not the whole patch
+        corners = np.vstack([dst, dst[1] + dst[2] - dst[0]])
+        c0, r0 = (max(0, int(v) - 2) for v in corners.min(axis=0))
+        c1, r1 = min(w, int(corners[:, 0].max()) + 3), min(h, int(corners[:, 1].max()) + 3)
+        if c1 <= c0 or r1 <= r0:
+            return
+        M[:, 2] -= (c0, r0)
+        warped = cv2.warpAffine(img, M, (c1 - c0, r1 - r0), flags=cv2.INTER_LINEAR)
+        win = (slice(r0, r1), slice(c0, c1))
+        a = (warped.astype(np.float32) / 255.0 * np.isfinite(lay.height[win]))[..., None]
+        alb = lay.albedo[win]
+        alb *= 1 - a
+        alb += a * np.asarray(color, np.float32)
 
 
 # ------------------------------------------------------------------------------------------
@@ -531,10 +570,8 @@ def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = N
         # dark coating on the floor and the inside of the casting
         fl_alb, fl_g, fl_m = material_patch(rng, "dark_coating" if rng.random() < 0.75 else "cast_aluminium",
                                             *bay.height.shape, px_per_mm=canvas.proj.px_per_mm(floor_h * 1e-3))
-        c3 = cav[..., None]
-        bay.albedo = np.where(c3, fl_alb, bay.albedo)
-        bay.gloss = np.where(cav, fl_g, bay.gloss)
-        bay.mirror = np.where(cav, fl_m, bay.mirror)
+        for have, new in ((bay.albedo, fl_alb), (bay.gloss, fl_g), (bay.mirror, fl_m)):
+            copy_where(have, new, cav)
         b.scratches(bay, int(rng.integers(10, 60)), strength=0.15,
                     length_px=30 * canvas.proj.px_per_mm(rim_h * 1e-3))
         if stage != "lid_on":
@@ -570,29 +607,37 @@ def _lid(b, rng, L, Wd, s, hs, rim_h, rim_w, pc, pivot, lid_pts, lid_type, i_bay
     assert lid is not None
     # stamped relief: a raised dome over the platter and a pocket over the actuator
     rho = b.local_rho(lid, pc, lid_h)
-    relief = np.where(rho < 46.5 * s, 0.5, 0.0) * hs + np.where(rho < 46.0 * s, 0.0, 0.0)
     act = b.local_mask(lid, [circle_mm(pivot, 20 * s)], lid_h)
-    relief = relief - np.where(act, 0.4 * hs, 0.0)
-    lid.height = np.where(np.isfinite(lid.height), lid.height + relief.astype(np.float32) * 1e-3, NEG).astype(
-        np.float32)
+    # the four relief levels (mm), indexed by (over the platter) + 2 (over the actuator)
+    levels = np.array([0.0, 0.5 * hs, -0.4 * hs, 0.5 * hs - 0.4 * hs]).astype(np.float32)
+    relief = levels[(rho < 46.5 * s).view(np.uint8) + 2 * act.view(np.uint8)]
+    lid.height += relief * 1e-3  # -inf off the lid stays -inf
     # the label
     lw, lhh = rng.uniform(55, 80) * s, rng.uniform(38, 60) * s
     lx, ly = rng.uniform(8, L - lw - 8) if L - lw - 16 > 0 else 8.0, rng.uniform(6, max(6.5, Wd - lhh - 6))
-    lab = b.local_mask(lid, [rect_mm(lx, ly, lx + lw, ly + lhh, chamfer=1.0)], lid_h)
+    label_poly = rect_mm(lx, ly, lx + lw, ly + lhh, chamfer=1.0)
     col = np.asarray([(0.93, 0.93, 0.91), (0.78, 0.79, 0.80), (0.95, 0.92, 0.80), (0.9, 0.9, 0.93)][
         int(rng.integers(0, 4))], np.float32)
-    lid.albedo = np.where(lab[..., None], col * (1.0 + 0.02 * value_noise(rng, *lab.shape, cell=20)[..., None]),
-                          lid.albedo).astype(np.float32)
-    lid.gloss = np.where(lab, 0.12, lid.gloss).astype(np.float32)
-    lid.mirror = np.where(lab, 0.0, lid.mirror).astype(np.float32)
-    lid.height = np.where(lab & np.isfinite(lid.height), lid.height + np.float32(0.1e-3), lid.height)
+    grain = value_noise(rng, *lid.height.shape, cell=20)  # drawn over the patch: the same numbers
+    r = b.local_window(lid, [label_poly], lid_h)
+    lab = np.zeros(lid.height.shape, bool)
+    if r is not None:
+        win, m = r
+        lab[win] = m
+        tint = 1.0 + 0.02 * grain[win]
+        copy_where(lid.albedo[win], cv2.merge([col[c] * tint for c in range(3)]), m)
+        lid.gloss[win][m] = 0.12
+        lid.mirror[win][m] = 0.0
+        hw = lid.height[win]
+        hw[m & np.isfinite(hw)] += np.float32(0.1e-3)
     b.text(lid, (lx + 2, ly + 2, lx + lw - 2, ly + lhh * 0.75), lid_h, lines=int(rng.integers(3, 7)),
            barcode=True)
     if rng.random() < 0.7:  # a band of colour / logo block
-        band = b.local_mask(lid, [rect_mm(lx, ly + lhh * 0.8, lx + lw, ly + lhh)], lid_h) & lab
+        r = b.local_window(lid, [rect_mm(lx, ly + lhh * 0.8, lx + lw, ly + lhh)], lid_h)
         bc = np.asarray([(0.1, 0.2, 0.55), (0.1, 0.45, 0.25), (0.7, 0.1, 0.1), (0.1, 0.1, 0.1)][
             int(rng.integers(0, 4))], np.float32)
-        lid.albedo[band] = bc
+        if r is not None:
+            lid.albedo[r[0]][r[1] & lab[r[0]]] = bc
     b.scratches(lid, int(rng.integers(5, 30)), strength=0.12, length_px=20 * b.c.proj.px_per_mm(lid_h * 1e-3))
     if rng.random() < 0.5:
         b.host_artefact(lid, (rng.uniform(0.1, 0.9) * L, rng.uniform(0.1, 0.9) * Wd), "sticker",
@@ -847,8 +892,9 @@ def _pcb_side(b, rng, L, Wd, s, hs, rim_h, pc, small_type, params) -> None:
             pts.append(p.copy())
         cv2.polylines(tr, [np.int32(np.array(pts) * 16)], False, 255, max(1, int(0.25 * ppm)), cv2.LINE_AA, 4)
         cv2.circle(tr, tuple(int(v * 16) for v in pts[-1]), int(0.4 * ppm * 16), 255, -1, cv2.LINE_AA, 4)
-    a = (tr.astype(np.float32) / 255.0)[..., None]
-    pcb.albedo = (pcb.albedo * (1 + 0.35 * a) + 0.03 * a).astype(np.float32)
+    ys, xs = np.nonzero(tr)  # elsewhere the albedo stays as it is
+    a = (tr[ys, xs].astype(np.float32) / 255.0)[..., None]
+    pcb.albedo[ys, xs] = pcb.albedo[ys, xs] * (1 + 0.35 * a) + 0.03 * a
     # silkscreen text and outlines
     for _ in range(int(rng.integers(2, 6))):
         bx, by = rng.uniform(x0 + 5, L - 30) if L - 30 > x0 + 5 else x0 + 5, rng.uniform(6, Wd - 14)
@@ -858,13 +904,20 @@ def _pcb_side(b, rng, L, Wd, s, hs, rim_h, pc, small_type, params) -> None:
     for _ in range(int(rng.integers(3, 7))):
         cw, ch = rng.uniform(5, 16) * s, rng.uniform(5, 16) * s
         cx, cy = rng.uniform(x0 + 4, L - cw - 4), rng.uniform(5, Wd - ch - 5)
-        m = b.local_mask(pcb, [rect_mm(cx, cy, cx + cw, cy + ch, chamfer=0.3)], pcb_h) & on
-        pins = b.local_mask(pcb, [rect_mm(cx - 0.9, cy + 0.5, cx + cw + 0.9, cy + ch - 0.5)], pcb_h) & on & ~m
-        pcb.height[m] += np.float32(rng.uniform(0.8, 1.6) * 1e-3)
-        pcb.albedo[m] = np.float32([0.08, 0.08, 0.09]) * np.float32(rng.uniform(0.8, 1.3))
-        pcb.gloss[m] = 0.25
-        pcb.albedo[pins] = np.float32([0.75, 0.74, 0.7])
-        pcb.gloss[pins] = 0.8
+        pin_poly = rect_mm(cx - 0.9, cy + 0.5, cx + cw + 0.9, cy + ch - 0.5)
+        chip_poly = rect_mm(cx, cy, cx + cw, cy + ch, chamfer=0.3)
+        r = b.local_window(pcb, [pin_poly, chip_poly], pcb_h)  # the window bounding both
+        if r is None:  # off the patch: draw nothing, draw the numbers all the same
+            rng.uniform(0.8, 1.6), rng.uniform(0.8, 1.3)
+        else:
+            win = r[0]
+            m = b.local_window(pcb, [chip_poly], pcb_h, within=win)[1] & on[win]
+            pins = b.local_window(pcb, [pin_poly], pcb_h, within=win)[1] & on[win] & ~m
+            pcb.height[win][m] += np.float32(rng.uniform(0.8, 1.6) * 1e-3)
+            pcb.albedo[win][m] = np.float32([0.08, 0.08, 0.09]) * np.float32(rng.uniform(0.8, 1.3))
+            pcb.gloss[win][m] = 0.25
+            pcb.albedo[win][pins] = np.float32([0.75, 0.74, 0.7])
+            pcb.gloss[win][pins] = 0.8
         b.text(pcb, (cx + 0.8, cy + 0.8, cx + cw - 0.8, cy + ch * 0.6), pcb_h + 1.0, lines=2,
                color=(0.55, 0.55, 0.55))
     # passives: tiny beige / black blocks
@@ -872,23 +925,30 @@ def _pcb_side(b, rng, L, Wd, s, hs, rim_h, pc, small_type, params) -> None:
     for _ in range(n_pass):
         px, py = rng.uniform(x0 + 2, L - 4), rng.uniform(4, Wd - 4)
         ww, hh = (1.6, 0.8) if rng.random() < 0.5 else (0.8, 1.6)
-        m = b.local_mask(pcb, [rect_mm(px, py, px + ww * s, py + hh * s)], pcb_h) & on
-        pcb.height[m] += np.float32(0.5e-3)
-        pcb.albedo[m] = np.float32([0.55, 0.45, 0.3]) if rng.random() < 0.5 else np.float32([0.1, 0.1, 0.1])
+        r = b.local_window(pcb, [rect_mm(px, py, px + ww * s, py + hh * s)], pcb_h)
+        col = np.float32([0.55, 0.45, 0.3]) if rng.random() < 0.5 else np.float32([0.1, 0.1, 0.1])
+        if r is not None:
+            win, m = r[0], r[1] & on[r[0]]
+            pcb.height[win][m] += np.float32(0.5e-3)
+            pcb.albedo[win][m] = col
     # the interface connector at the short edge
     con = rect_mm(L - 2.5 * s - 8 * s, 12 * s, L - 2.5 * s, Wd - 12 * s)
-    cm = b.local_mask(pcb, [con], pcb_h) & on
-    pcb.height[cm] += np.float32(5e-3 * hs)
-    pcb.albedo[cm] = np.float32([0.06, 0.06, 0.065])
-    pcb.gloss[cm] = 0.3
+    r = b.local_window(pcb, [con], pcb_h)
+    if r is not None:
+        win, cm = r[0], r[1] & on[r[0]]
+        pcb.height[win][cm] += np.float32(5e-3 * hs)
+        pcb.albedo[win][cm] = np.float32([0.06, 0.06, 0.065])
+        pcb.gloss[win][cm] = 0.3
     pcb.mirror[:] = np.minimum(pcb.mirror, 0.08)
     # a label on the casting or the board
     if rng.random() < 0.6:
         lx, ly = x0 + rng.uniform(5, 20), rng.uniform(10, 30) * s
         lw_, lh_ = rng.uniform(25, 45) * s, rng.uniform(15, 25) * s
-        lm = b.local_mask(pcb, [rect_mm(lx, ly, lx + lw_, ly + lh_)], pcb_h) & on
-        pcb.albedo[lm] = np.float32([0.93, 0.93, 0.91])
-        pcb.gloss[lm] = 0.1
+        r = b.local_window(pcb, [rect_mm(lx, ly, lx + lw_, ly + lh_)], pcb_h)
+        if r is not None:
+            win, lm = r[0], r[1] & on[r[0]]
+            pcb.albedo[win][lm] = np.float32([0.93, 0.93, 0.91])
+            pcb.gloss[win][lm] = 0.1
         b.text(pcb, (lx + 1, ly + 1, lx + lw_ - 1, ly + lh_ - 1), pcb_h, lines=3, barcode=True)
     # artefacts printed on / cut into the board
     for _ in range(int(rng.integers(1, 5))):

@@ -465,6 +465,56 @@ def _up(a: np.ndarray, w: int, h: int) -> np.ndarray:
     return cv2.resize(a, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
+def _light_rows(rs: slice, gx: np.ndarray, gy: np.ndarray, gl: np.ndarray, mr: np.ndarray, shadow_l: np.ndarray,
+                fall: np.ndarray, ao: np.ndarray, mult: np.ndarray, add: np.ndarray, l_dir: tuple[float, float, float],
+                key: np.ndarray, amb: np.ndarray, env: np.ndarray, box: tuple[int, int, int, int] | None,
+                h: int, w: int) -> None:
+    """The per-pixel part of :func:`shade` for the rows ``rs``: writes ``mult`` and ``add``."""
+    inv = 1.0 / np.sqrt(gx * gx + gy * gy + 1.0)
+    nx, ny, nz = -gx * inv, -gy * inv, inv  # (image x, image y, up)
+    lx, ly, lz = l_dir
+    ndl = np.maximum(nx * lx + ny * ly + nz * lz, 0.0)
+    hx, hy, hz = lx, ly, lz + 1.0
+    hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+    ndh = np.maximum((nx * hx + ny * hy + nz * hz) * (1.0 / hn), 0.0)
+    shadow = shadow_l * fall
+    sky = ao * (0.6 + 0.4 * nz)
+    dw = ndl * shadow
+    # specular: two Blinn-Phong lobes without pow: (n.h)^8 and (n.h)^64
+    d2 = ndh * ndh
+    d4 = d2 * d2
+    d8 = d4 * d4
+    d64 = d8 * d8
+    d64 *= d64
+    spec = gl * (0.25 * d8 + 1.2 * d64) * shadow
+    # per colour plane, then merged: a (h, w, 1) * (3,) broadcast is several times slower
+    cv2.merge([sky * amb[c] + dw * key[c] for c in range(3)], dst=mult)
+    cv2.merge([np.ascontiguousarray(spec * key[c]) for c in range(3)], dst=add)
+    # room reflection: out = (1 - m) * albedo * lum + m * refl * (0.55 + 0.45 albedo) * s + spec
+    if box is None:
+        return
+    y0, y1 = max(box[0], rs.start), min(box[1], rs.stop)
+    if y1 <= y0:
+        return
+    x0, x1 = box[2], box[3]
+    eh, ew = env.shape[:2]
+    b0, b1 = y0 - rs.start, y1 - rs.start  # the box's rows in this band
+    yy = (np.arange(y0, y1, dtype=np.float32)[:, None] + 0.5) / h
+    xx = (np.arange(x0, x1, dtype=np.float32)[None, :] + 0.5) / w
+    mx = (xx * 0.8 + 0.1 + 0.9 * nx[b0:b1, x0:x1]) * (ew - 1)
+    my = (yy * 0.8 + 0.1 + 0.9 * ny[b0:b1, x0:x1]) * (eh - 1)
+    refl = cv2.remap(env, mx.astype(np.float32), my.astype(np.float32), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REFLECT)
+    m = mr[y0:y1, x0:x1]
+    wr = m * (0.35 + 0.65 * shadow_l[b0:b1, x0:x1])
+    refl *= cv2.merge([wr, wr, wr])
+    sub = mult[b0:b1, x0:x1]
+    keep = 1.0 - m
+    sub *= cv2.merge([keep, keep, keep])
+    sub += 0.45 * refl
+    add[b0:b1, x0:x1] += 0.55 * refl
+
+
 def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.ndarray, *,
           light: Lighting, env: np.ndarray, px_per_mm: float, bevel_mm: float = 0.25,
           max_px_per_mm: float = 8.0) -> np.ndarray:
@@ -507,15 +557,6 @@ def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.
     gy = cv2.Sobel(hs, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
     np.clip(gx, -1.3, 1.3, out=gx)
     np.clip(gy, -1.3, 1.3, out=gy)
-    inv = 1.0 / np.sqrt(gx * gx + gy * gy + 1.0)
-    nx, ny, nz = -gx * inv, -gy * inv, inv  # (image x, image y, up)
-
-    ce, se = math.cos(light.elevation_rad), math.sin(light.elevation_rad)
-    lx, ly, lz = ce * math.cos(light.azimuth_rad), ce * math.sin(light.azimuth_rad), se
-    ndl = np.maximum(nx * lx + ny * ly + nz * lz, 0.0)
-    hx, hy, hz = lx, ly, lz + 1.0
-    hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-    ndh = np.maximum((nx * hx + ny * hy + nz * hz) * (1.0 / hn), 0.0)
 
     # shadows and ambient occlusion at low resolution (they are soft anyway)
     f = max(1, int(round(min(h, w) / 400)))
@@ -543,7 +584,7 @@ def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.
     d2 = ((xx_ / lw_ - light.spot_xy[0]) ** 2 + (yy_ / lh_ - light.spot_xy[1]) ** 2) / light.spot_radius ** 2
     fall = (1.25 / (1.0 + d2)).astype(np.float32)
     shadow_l = _up(shadow.astype(np.float32), w, h)
-    shadow = shadow_l * _up(fall, w, h)
+    fall = _up(fall, w, h)
     ao = _up(ao.astype(np.float32), w, h)
 
     key = kelvin_to_rgb(light.kelvin) * np.float32(light.intensity)
@@ -552,38 +593,22 @@ def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.
     illum = key + amb
     awb = (illum.mean() / illum) ** np.float32(0.85)
     key, amb = key * awb, amb * awb
-    sky = ao * (0.6 + 0.4 * nz)
-    dw = ndl * shadow
-    # specular: two Blinn-Phong lobes without pow: (n.h)^8 and (n.h)^64
-    d2 = ndh * ndh
-    d4 = d2 * d2
-    d8 = d4 * d4
-    d64 = d8 * d8
-    d64 *= d64
-    spec = gl * (0.25 * d8 + 1.2 * d64) * shadow
-    # per colour plane, then merged: a (h, w, 1) * (3,) broadcast is several times slower
-    mult = cv2.merge([sky * amb[c] + dw * key[c] for c in range(3)])
-    add = _tint(spec, key)
-    # room reflection: out = (1 - m) * albedo * lum + m * refl * (0.55 + 0.45 albedo) * s + spec
-    eh, ew = env.shape[:2]
+    ce, se = math.cos(light.elevation_rad), math.sin(light.elevation_rad)
+    lx, ly, lz = ce * math.cos(light.azimuth_rad), ce * math.sin(light.azimuth_rad), se
+    box = None  # the rows and columns with mirror-like pixels
     if float(mr.max()) > 0.0:
         rows = np.nonzero(mr.max(axis=1) > 0)[0]
         cols = np.nonzero(mr.max(axis=0) > 0)[0]
-        y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-        yy = (np.arange(y0, y1, dtype=np.float32)[:, None] + 0.5) / h
-        xx = (np.arange(x0, x1, dtype=np.float32)[None, :] + 0.5) / w
-        mx = (xx * 0.8 + 0.1 + 0.9 * nx[y0:y1, x0:x1]) * (ew - 1)
-        my = (yy * 0.8 + 0.1 + 0.9 * ny[y0:y1, x0:x1]) * (eh - 1)
-        refl = cv2.remap(env, mx.astype(np.float32), my.astype(np.float32), cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REFLECT)
-        m = mr[y0:y1, x0:x1]
-        wr = m * (0.35 + 0.65 * shadow_l[y0:y1, x0:x1])
-        refl *= cv2.merge([wr, wr, wr])
-        sub = mult[y0:y1, x0:x1]
-        keep = 1.0 - m
-        sub *= cv2.merge([keep, keep, keep])
-        sub += 0.45 * refl
-        add[y0:y1, x0:x1] += 0.55 * refl
+        box = (rows[0], rows[-1] + 1, cols[0], cols[-1] + 1)
+    mult = np.empty((h, w, 3), np.float32)
+    add = np.empty((h, w, 3), np.float32)
+    # the rest is per pixel: done in bands of rows that stay in the cache (the same numbers)
+    band = max(8, (1 << 16) // max(1, w))
+    for r0 in range(0, h, band):
+        r1 = min(h, r0 + band)
+        rs = slice(r0, r1)
+        _light_rows(rs, gx[rs], gy[rs], gl[rs], mr, shadow_l[rs], fall[rs], ao[rs], mult[rs], add[rs],
+                    (lx, ly, lz), key, amb, env, box, h, w)
     del alb
     if fs > 1:
         mult = cv2.resize(mult, (W, H), interpolation=cv2.INTER_LINEAR)
@@ -641,15 +666,14 @@ def camera_effects(rng: np.random.Generator, radiance: np.ndarray, *, light: Lig
     vig = cv2.resize(vig, (W, H), interpolation=cv2.INTER_LINEAR)
     np.multiply(radiance, vig, out=radiance)
     np.clip(radiance, 0, _LUT_N - 1, out=radiance)
-    img = _TONE_LUT[radiance.astype(np.uint16)]  # soft shoulder: highlights roll off
+    img = np.take(_TONE_LUT, radiance.astype(np.uint16))  # soft shoulder: highlights roll off
     if noise > 0:
         t = _NOISE_TILE
         tile = (rng.standard_normal((t, t, 3), dtype=np.float32) * np.float32(noise * 255.0)).astype(np.int16)
         ny, nx = -(-H // t), -(-W // t)
         oy, ox = (int(v) for v in rng.integers(0, t, 2))
         big = np.tile(np.roll(tile, (oy, ox), axis=(0, 1)), (ny, nx, 1))[:H, :W]
-        big += img
-        img = np.clip(big, 0, 255).astype(np.uint8)
+        img = cv2.add(img, big, dtype=cv2.CV_8U)  # saturating: clip(img + noise, 0, 255)
     if blur_px > 0.05:
         img = cv2.GaussianBlur(img, (0, 0), blur_px)
     if jpeg_quality is not None:

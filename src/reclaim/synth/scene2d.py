@@ -38,6 +38,7 @@ __all__ = [
     "Canvas",
     "GapRegion",
     "circle_mm",
+    "copy_where",
     "rect_mm",
     "find_gaps",
     "frustum_volume_m3",
@@ -242,14 +243,13 @@ class Canvas:
             return idx
         sl = (slice(y0 + cy0, y0 + cy1), slice(x0 + cx0, x0 + cx1))
         ps = (slice(cy0, cy1), slice(cx0, cx1))
-        lh = layer.height[ps]
         win = layer.key[ps] > self.zbuf[sl]
-        np.copyto(self.zbuf[sl], layer.key[ps], where=win)
-        np.copyto(self.height[sl], lh, where=win)
+        copy_where(self.zbuf[sl], layer.key[ps], win)
+        copy_where(self.height[sl], layer.height[ps], win)
         np.copyto(self.owner[sl], np.int32(idx), where=win)
-        np.copyto(self.albedo[sl], layer.albedo[ps], where=win[..., None])
-        np.copyto(self.gloss[sl], layer.gloss[ps], where=win)
-        np.copyto(self.mirror[sl], layer.mirror[ps], where=win)
+        copy_where(self.albedo[sl], layer.albedo[ps], win)
+        copy_where(self.gloss[sl], layer.gloss[ps], win)
+        copy_where(self.mirror[sl], layer.mirror[ps], win)
         return idx
 
     def visible_mask(self, index: int) -> np.ndarray:
@@ -259,6 +259,19 @@ class Canvas:
     def depth(self) -> np.ndarray:
         """(H, W) float32 optical depth (m) of the top surface: camera height minus height."""
         return (np.float32(self.proj.camera_z_m) - self.height).astype(np.float32)
+
+
+def copy_where(dst: np.ndarray, src: np.ndarray, win: np.ndarray) -> None:
+    """``np.copyto(dst, src, where=win)`` (win (h, w) bool, dst (h, w) or (h, w, c)).
+
+    OpenCV's masked copy writes into the canvas view in place with the same values, several
+    times faster for the (h, w, 3) albedo; numpy does what OpenCV cannot (another dtype).
+    """
+    if src.dtype == dst.dtype and src.shape == dst.shape and dst.dtype in (np.float32, np.uint8):
+        out = cv2.copyTo(src, win.view(np.uint8), dst)
+        if np.may_share_memory(out, dst):
+            return
+    np.copyto(dst, src, where=win if dst.ndim == win.ndim else win[..., None])
 
 
 # ------------------------------------------------------------------------------------------
