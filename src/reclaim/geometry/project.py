@@ -72,6 +72,10 @@ class Projector:
                  world: str = "world", table: str = "table", carry: str = "table") -> None:
         self.graph = graph
         self.cameras = dict(cameras)
+        # while ``_keep_projected`` (project_scene's lifts, which share one cloud), the cloud
+        # projected into the camera is kept for the next lift
+        self._keep_projected = False
+        self._projected: tuple[tuple, np.ndarray, np.ndarray, np.ndarray] | None = None
         self.world = world
         self.table = table if table in graph else world
         self.carry = carry if carry in graph else None
@@ -216,15 +220,23 @@ class Projector:
         todo = ~np.isfinite(z)
         if not todo.any() or len(C) == 0:
             return z, src
-        M = self.relate(cam.name, cloud_frame, target_angle=angle, source_angle=cloud_angle)
-        Pc = _apply(M, C)
-        Pc = Pc[np.isfinite(Pc).all(axis=1) & (Pc[:, 2] > 0)]
-        px = cam.project(Pc)
+        key = (cam.name, cloud_frame, angle, cloud_angle, C.shape)
+        if self._keep_projected and self._projected is not None and self._projected[0] == key \
+                and self._projected[1] is C:
+            Pc, px = self._projected[2], self._projected[3]
+        else:
+            M = self.relate(cam.name, cloud_frame, target_angle=angle, source_angle=cloud_angle)
+            Pc = _apply(M, C)
+            Pc = Pc[np.isfinite(Pc[:, 0]) & np.isfinite(Pc[:, 1]) & np.isfinite(Pc[:, 2]) & (Pc[:, 2] > 0)]
+            px = cam.project(Pc)
+            inside = cam.in_image(px)
+            Pc, px = Pc[inside], px[inside]
+            self._projected = (key, C, Pc, px) if self._keep_projected else None
         q = uv[todo]
         lo, hi = np.nanmin(q, axis=0) - max_px, np.nanmax(q, axis=0) + max_px
         # only the points near the queried pixels go into the tree (a few screws: a few hundred
         # points of 150,000)
-        good = cam.in_image(px) & (px >= lo).all(axis=1) & (px <= hi).all(axis=1)
+        good = (px[:, 0] >= lo[0]) & (px[:, 1] >= lo[1]) & (px[:, 0] <= hi[0]) & (px[:, 1] <= hi[1])
         Pc, px = Pc[good], px[good]
         if len(Pc) == 0:
             return z, src
@@ -320,6 +332,28 @@ def project_scene(scene: Scene, rig: Rig | Projector, *, joints: Iterable[Joint]
         return p if np.isfinite(p).all() else None
 
     out: dict[str, Entities] = {}
+    proj._keep_projected = True
+    try:
+        _lift_entities(scene, out, lifted, depth_map)
+    finally:
+        proj._keep_projected, proj._projected = False, None
+    if len(scene.gaps):
+        M = proj.relate(proj.world, cloud_frame, target_angle=world_angle_deg,
+                        source_angle=cloud_angle_deg)
+        W = _apply(M, np.stack([g.center_xyz for g in scene.gaps]))
+        out["gaps"] = Entities(g.replace(world_xyz=vec(w)) for g, w in zip(scene.gaps, W, strict=True))
+    meta = dict(scene.metadata)
+    meta["world"] = {"frame": proj.world, "table_angle_deg": world_angle_deg,
+                     "image_camera": camera, "image_table_angle_deg": image_angle_deg,
+                     "cloud_frame": cloud_frame, "cloud_table_angle_deg": cloud_angle_deg}
+    return scene.replace(metadata=meta, **out)
+
+
+def _lift_entities(scene: Scene, out: dict[str, Entities], lifted: Any, depth_map: np.ndarray | None) -> None:
+    """World points of the screws, components and wire cut points (into ``out``)."""
+    def vec(p: np.ndarray) -> np.ndarray | None:
+        return p if np.isfinite(p).all() else None
+
     if len(scene.screws):
         W = lifted(np.stack([s.center_xy for s in scene.screws]))
         out["screws"] = Entities(s.replace(world_xyz=vec(w)) for s, w in zip(scene.screws, W, strict=True))
@@ -338,16 +372,6 @@ def project_scene(scene: Scene, rig: Rig | Projector, *, joints: Iterable[Joint]
         parts = np.split(allpts, np.cumsum(counts)[:-1])
         out["wires"] = Entities(w.replace(cut_points_world=p if len(p) else None)
                                 for w, p in zip(wires, parts, strict=True))
-    if len(scene.gaps):
-        M = proj.relate(proj.world, cloud_frame, target_angle=world_angle_deg,
-                        source_angle=cloud_angle_deg)
-        W = _apply(M, np.stack([g.center_xyz for g in scene.gaps]))
-        out["gaps"] = Entities(g.replace(world_xyz=vec(w)) for g, w in zip(scene.gaps, W, strict=True))
-    meta = dict(scene.metadata)
-    meta["world"] = {"frame": proj.world, "table_angle_deg": world_angle_deg,
-                     "image_camera": camera, "image_table_angle_deg": image_angle_deg,
-                     "cloud_frame": cloud_frame, "cloud_table_angle_deg": cloud_angle_deg}
-    return scene.replace(metadata=meta, **out)
 
 
 def _with_heights(comps: list, lift: Any, n: int = 400) -> list:
@@ -358,11 +382,12 @@ def _with_heights(comps: list, lift: Any, n: int = 400) -> list:
     todo, pix = [], []
     for k, c in enumerate(comps):
         if c.height_m is None and c.mask is not None:
-            ys, xs = np.nonzero(c.mask)
-            if len(xs):
-                i = np.linspace(0, len(xs) - 1, min(n, len(xs))).astype(int)
+            flat = np.flatnonzero(c.mask)
+            if len(flat):
+                i = np.linspace(0, len(flat) - 1, min(n, len(flat))).astype(int)
+                ys, xs = np.divmod(flat[i], c.mask.shape[1])
                 todo.append((k, len(i)))
-                pix.append(np.stack([xs[i] + 0.5, ys[i] + 0.5], axis=1).astype(np.float64))
+                pix.append(np.stack([xs + 0.5, ys + 0.5], axis=1).astype(np.float64))
     if not todo:
         return comps
     z = lift(np.concatenate(pix))[:, 2]

@@ -89,19 +89,46 @@ class _Masks:
                 m[max(0, y0):max(0, y1), max(0, x0):max(0, x1)] = True
                 self.masks.append(m)
         self._filled: dict[int, np.ndarray] = {}
+        self._filled_area: dict[int, int] = {}
         self._dist: dict[int, np.ndarray] = {}
         self._hull: dict[int, np.ndarray] = {}
+        self._hull_area: dict[int, int] = {}
         self.area = np.array([m.sum() for m in self.masks], dtype=np.int64)
+        self.box = [_bounds(m) for m in self.masks]  # (rows, cols) slices of each mask's pixels, or None
+
+    def overlap(self, m: np.ndarray, b: int) -> int:
+        """Pixels of part b's visible mask where the working-scale mask ``m`` holds."""
+        bb = self.box[b]
+        return 0 if bb is None else int(np.count_nonzero(m[bb] & self.masks[b][bb]))
+
+    def filled_area(self, i: int) -> int:
+        if i not in self._filled_area:
+            self._filled_area[i] = int(np.count_nonzero(self.filled(i)))
+        return self._filled_area[i]
+
+    def hull_area(self, i: int) -> int:
+        if i not in self._hull_area:
+            self._hull_area[i] = int(np.count_nonzero(self.hull(i)))
+        return self._hull_area[i]
 
     def filled(self, i: int) -> np.ndarray:
         if i not in self._filled:
             from scipy.ndimage import binary_fill_holes
 
             m = self.masks[i]
-            # also close the outline where another part cuts into it from the border
-            k = max(3, int(round(15 * self.scale)) | 1)
-            closed = cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((k, k), np.uint8)) > 0
-            self._filled[i] = binary_fill_holes(closed | m)
+            out = np.zeros(self.shape, bool)
+            bb = self.box[i]
+            if bb is not None:
+                # also close the outline where another part cuts into it from the border
+                k = max(3, int(round(15 * self.scale)) | 1)
+                # in the window of the mask widened by the kernel: the closing stays within k // 2
+                # of the mask, and the image border (where the erosion counts as set) stays where it is
+                win = tuple(slice(max(0, s.start - k - 1), min(n, s.stop + k + 1))
+                            for s, n in zip(bb, self.shape, strict=True))
+                mw = m[win]
+                closed = cv2.morphologyEx(mw.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((k, k), np.uint8)) > 0
+                out[win] = binary_fill_holes(closed | mw)
+            self._filled[i] = out
         return self._filled[i]
 
     def hull(self, i: int) -> np.ndarray:
@@ -149,6 +176,14 @@ class _Masks:
 #: contains by the hull: a must lie around b in more than this share of the directions (a part
 #: beside a convex one meets it in less than half of them, whatever is missing of its rim)
 _SURROUND = 0.5
+
+
+def _bounds(m: np.ndarray) -> tuple[slice, slice] | None:
+    """(rows, cols) slices of the box that holds a mask's pixels, None for an empty mask."""
+    rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+    if not len(rows):
+        return None
+    return slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1)
 
 
 def _size_from(comps: list[Component]) -> tuple[int, int]:
@@ -217,17 +252,16 @@ def _pairs(masks: _Masks, cfg: RelationsConfig, heights: np.ndarray, above_m: fl
         for b in range(n):
             if a == b or masks.area[b] == 0 or masks.area[a] == 0:
                 continue
-            fa = masks.filled(a)
             # "a is larger": its filled outline, not its visible pixels (a bay shows little of itself
             # around the platter it holds)
-            larger = fa.sum() > masks.filled(b).sum()
-            inside = (fa & masks.masks[b]).sum() / masks.area[b] if larger else 0.0
+            larger = masks.filled_area(a) > masks.filled_area(b)
+            inside = masks.overlap(masks.filled(a), b) / masks.area[b] if larger else 0.0
             how = "outline"
             if inside < cfg.contains_ratio:
                 # a's visible outline can be cut open (an arm across a platter, a ragged bay mask):
                 # then its convex hull bounds it, where a lies around b in most directions
-                in_hull = (masks.hull(a) & masks.masks[b]).sum() / masks.area[b]
-                if in_hull >= cfg.contains_ratio and masks.hull(a).sum() > masks.hull(b).sum() \
+                in_hull = masks.overlap(masks.hull(a), b) / masks.area[b]
+                if in_hull >= cfg.contains_ratio and masks.hull_area(a) > masks.hull_area(b) \
                         and masks.surround(a, b) > _SURROUND:
                     inside, how = in_hull, "hull"
             if inside >= cfg.contains_ratio:
