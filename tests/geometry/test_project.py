@@ -86,6 +86,34 @@ def test_screw_centres_through_the_stereo_cloud_at_45_degrees(rig, proj):
     assert np.abs(ps - truth).max() < 0.5
 
 
+def test_project_scene_through_the_cloud_equals_lifting_each_entity(rig, proj):
+    """project_scene projects the cloud once for all its lifts; the points are those of separate lifts,
+    and a lift outside it sees a changed cloud."""
+    rng = np.random.default_rng(4)
+    W = _screws_on_table(rng, 30)
+    g = np.arange(-0.1, 0.1, 0.002)
+    tx, ty = np.meshgrid(g, g)
+    table = np.column_stack([tx.ravel(), ty.ravel(), np.zeros(tx.size)])
+    heads = np.concatenate([w + np.column_stack([rng.uniform(-0.003, 0.003, (200, 2)), np.zeros(200)]) for w in W])
+    M = proj.graph.lookup("stereo", "table", state={"table_angle": 45.0})
+    cloud = np.concatenate([table, heads]) @ M[:3, :3].T + M[:3, 3]
+    px = proj.to_pixels(W, "monocular", angle_deg=0.0)
+    scene = Scene(screws=[Screw(id=f"screw_{i}", center_xy=p, radius_px=8) for i, p in enumerate(px[:20])],
+                  components=[Component(id=f"part_{i}", center_xy=p) for i, p in enumerate(px[20:])])
+    p2 = Projector.from_rig(rig[0], joints=rig[1])
+    out = project_scene(scene, p2, cloud=cloud, image_angle_deg=0.0, cloud_angle_deg=45.0, max_px=3.0,
+                        camera="monocular", cloud_frame="stereo")
+    kw = {"angle_deg": 0.0, "cloud": cloud, "cloud_frame": "stereo", "cloud_angle_deg": 45.0, "max_px": 3.0}
+    want = proj.lift(px, "monocular", **kw).points
+    got = np.stack([s.world_xyz for s in out.screws] + [c.world_xyz for c in out.components])
+    np.testing.assert_array_equal(got, want)
+    assert np.median(np.linalg.norm(got - W, axis=1) * 1000) < 1.0
+    # the projector keeps nothing after project_scene: the same array, changed in place, is seen anew
+    cloud[:, :3] += M[:3, :3] @ np.array([0.0, 0.0, 0.01])  # everything 1 cm higher
+    up = p2.lift(px, "monocular", **kw).points
+    assert (np.abs(up[:, 2] - want[:, 2] - 0.01) < 1e-4).mean() > 0.9
+
+
 def test_without_depth_things_land_on_the_table_plane(rig):
     rng = np.random.default_rng(3)
     W = _screws_on_table(rng, 10)
