@@ -156,8 +156,12 @@ class ScrewConfig(BlockConfig):
         "given with the look is not tracked (the look tells whether it is gone); 1 = off")
     type_threshold: float = Field(0.0, ge=0, le=1, description="minimum head-type confidence to report a type")
     type_views: int = Field(
-        1, ge=1, le=8, description="head type from this many views of each accepted screw's refined crop (quarter "
-        "turns, then mirrored), probabilities averaged; 1 = the crop as it is")
+        8, ge=1, le=8, description="head type from this many views of each accepted screw's refined crop (quarter "
+        "turns, then mirrored), probabilities averaged, for the heads whose type the crop as it is gives with a "
+        "confidence under type_views_below; 1 = the crop as it is")
+    type_views_below: float = Field(
+        0.9, ge=0, le=1, description="type_views are read for the heads whose single-crop type confidence is "
+        "under this (1 = every head)")
     type_classifier: bool = Field(
         True, description="with a known image scale, name the head type with the fixed-scale type classifier "
         "(crops of the same size in mm around each accepted screw's refined centre); off, or without a scale, "

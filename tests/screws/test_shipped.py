@@ -84,12 +84,22 @@ def test_type_views_keep_the_screws_and_give_probabilities(detector):
 
     obs, truth = render_scene(np.random.default_rng(_fresh_seeds(1)[0]), "board", cloud=False)
     mpp = float(truth.metadata["mm_per_px_table"])
-    one = detector.detect(obs.rgb, mm_per_px=mpp)
-    four = ScrewDetector(ScrewConfig(type_views=4), heatmap=detector.heatmap).detect(obs.rgb, mm_per_px=mpp)
+
+    def run(**kw):
+        return ScrewDetector(ScrewConfig(**kw), heatmap=detector.heatmap).detect(obs.rgb, mm_per_px=mpp)
+
+    one, four = run(type_views=1), run(type_views=4, type_views_below=1.0)
     # the views change the head types only: the same screws in the same places
     assert len(one) == len(four) > 0
     assert np.allclose([s.center_xy for s in one], [s.center_xy for s in four])
     assert all(s.head_type is not None and 0.0 < s.type_score <= 1.0 for s in four if s.label == "screw")
+    # only the heads read with less confidence than type_views_below get the views
+    gated = run(type_views=8, type_views_below=0.9)
+    none = run(type_views=8, type_views_below=0.0)
+    assert [(s.head_type, s.type_score) for s in none] == [(s.head_type, s.type_score) for s in one]
+    for a, g in zip(one, gated, strict=True):
+        if a.type_score is not None and a.type_score >= 0.9:
+            assert (g.head_type, g.type_score) == (a.head_type, a.type_score)
 
 
 def test_pipeline_reads_head_types_at_each_heads_scale_from_the_cloud():

@@ -281,9 +281,17 @@ class ScrewDetector:
             if h.shape != (len(acc),):
                 raise ValueError(f"head_scale: expected one scale per accepted screw ({len(acc)}), found {h.shape}")
             scale[acc] = np.where(np.isfinite(h) & (h > 0), h, scale[acc])
-        if len(acc) and (typer is not None or self.cfg.type_views > 1):
-            types[acc] = self._head_types(rgb, xy[acc], rr[acc], scale[acc] if mm_per_px else None,
-                                          self.cfg.type_views, typer)
+        views = self.cfg.type_views
+        if len(acc) and (typer is not None or views > 1):
+            sc = scale[acc] if mm_per_px else None
+            base = self._head_types(rgb, xy[acc], rr[acc], sc, 1, typer) if typer is not None else types[acc]
+            if views > 1:  # the heads read with less confidence: again, averaged over turned copies
+                unsure = np.flatnonzero(base.max(axis=1) < self.cfg.type_views_below)
+                if len(unsure):
+                    base = base.copy()
+                    base[unsure] = self._head_types(rgb, xy[acc][unsure], rr[acc][unsure],
+                                                    sc[unsure] if sc is not None else None, views, typer)
+            types[acc] = base
         sel = acc
         keep = sel[nms_circles(xy[sel], rr[sel], score[sel])] if len(sel) else sel
         if keep_all:
