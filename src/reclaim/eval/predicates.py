@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from ..relations.predicates import mask_box
 from ..scene import Component, Gap, Predicate, Scene, Screw
 
 __all__ = ["SCORED", "EntityMatch", "PredicateCounts", "PredicateEvaluation", "match_entities",
@@ -97,13 +98,6 @@ def _mask_of(c: Component, shape: tuple[int, int]) -> np.ndarray:
     return m
 
 
-def _box(m: np.ndarray) -> tuple[int, int, int, int] | None:
-    rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
-    if not len(rows):
-        return None
-    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
-
-
 def _mask_iou(a: np.ndarray, b: np.ndarray, ba: tuple | None, bb: tuple | None, sa: int, sb: int) -> float:
     if ba is None or bb is None or a.shape != b.shape:
         return 0.0
@@ -132,7 +126,7 @@ def _match_components(pred: Sequence[Component], truth: Sequence[Component], sha
     out: dict[str, str] = {}
     pm = [_mask_of(c, shape) for c in pred]
     tm = [_mask_of(c, shape) for c in truth]
-    pb, tb = [_box(m) for m in pm], [_box(m) for m in tm]
+    pb, tb = [mask_box(m) for m in pm], [mask_box(m) for m in tm]
     ps, ts = [int(m.sum()) for m in pm], [int(m.sum()) for m in tm]
     for label in sorted({c.label for c in pred} & {c.label for c in truth}):
         pi = [i for i, c in enumerate(pred) if c.label == label]

@@ -328,9 +328,6 @@ def project_scene(scene: Scene, rig: Rig | Projector, *, joints: Iterable[Joint]
             return np.zeros((0, 3))
         return proj.lift(px, camera, plane_height_m=heights, **kw).points
 
-    def vec(p: np.ndarray) -> np.ndarray | None:
-        return p if np.isfinite(p).all() else None
-
     out: dict[str, Entities] = {}
     proj._keep_projected = True
     try:
@@ -341,7 +338,7 @@ def project_scene(scene: Scene, rig: Rig | Projector, *, joints: Iterable[Joint]
         M = proj.relate(proj.world, cloud_frame, target_angle=world_angle_deg,
                         source_angle=cloud_angle_deg)
         W = _apply(M, np.stack([g.center_xyz for g in scene.gaps]))
-        out["gaps"] = Entities(g.replace(world_xyz=vec(w)) for g, w in zip(scene.gaps, W, strict=True))
+        out["gaps"] = Entities(g.replace(world_xyz=_finite(w)) for g, w in zip(scene.gaps, W, strict=True))
     meta = dict(scene.metadata)
     meta["world"] = {"frame": proj.world, "table_angle_deg": world_angle_deg,
                      "image_camera": camera, "image_table_angle_deg": image_angle_deg,
@@ -349,21 +346,23 @@ def project_scene(scene: Scene, rig: Rig | Projector, *, joints: Iterable[Joint]
     return scene.replace(metadata=meta, **out)
 
 
+def _finite(p: np.ndarray) -> np.ndarray | None:
+    """The point, or None when it could not be placed (NaN)."""
+    return p if np.isfinite(p).all() else None
+
+
 def _lift_entities(scene: Scene, out: dict[str, Entities], lifted: Any, depth_map: np.ndarray | None) -> None:
     """World points of the screws, components and wire cut points (into ``out``)."""
-    def vec(p: np.ndarray) -> np.ndarray | None:
-        return p if np.isfinite(p).all() else None
-
     if len(scene.screws):
         W = lifted(np.stack([s.center_xy for s in scene.screws]))
-        out["screws"] = Entities(s.replace(world_xyz=vec(w)) for s, w in zip(scene.screws, W, strict=True))
+        out["screws"] = Entities(s.replace(world_xyz=_finite(w)) for s, w in zip(scene.screws, W, strict=True))
     if len(scene.components):
         comps = list(scene.components)
         if depth_map is not None:
             comps = _with_heights(comps, lifted)
         h = np.array([c.height_m if c.height_m is not None else 0.0 for c in comps])
         W = lifted(np.stack([c.center_xy for c in comps]), h)
-        out["components"] = Entities(c.replace(world_xyz=vec(w)) for c, w in zip(comps, W, strict=True))
+        out["components"] = Entities(c.replace(world_xyz=_finite(w)) for c, w in zip(comps, W, strict=True))
     if len(scene.wires):
         wires = list(scene.wires)
         counts = [len(w.cut_points_xy) for w in wires]

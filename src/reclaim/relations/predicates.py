@@ -178,12 +178,18 @@ class _Masks:
 _SURROUND = 0.5
 
 
-def _bounds(m: np.ndarray) -> tuple[slice, slice] | None:
-    """(rows, cols) slices of the box that holds a mask's pixels, None for an empty mask."""
+def mask_box(m: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(row0, row1, col0, col1), end exclusive, of the box that holds a mask's pixels; None when empty."""
     rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
     if not len(rows):
         return None
-    return slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1)
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
+def _bounds(m: np.ndarray) -> tuple[slice, slice] | None:
+    """:func:`mask_box` as (rows, cols) slices."""
+    b = mask_box(m)
+    return None if b is None else (slice(b[0], b[1]), slice(b[2], b[3]))
 
 
 def _size_from(comps: list[Component]) -> tuple[int, int]:

@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
-from .hdd import HDDBuild, _Builder
+from .hdd import HDDBuild, _brighten_drawn, _Builder
 from .materials import value_noise
 from .scene2d import NEG, Canvas, Layer, circle_mm, rect_mm
 from .wires import _tube_layer
@@ -112,11 +112,7 @@ def _device_xy(b: _Builder, lay: Layer, h_mm: float, *, window: tuple[slice, sli
     """Device mm coordinates (x, y) of every pixel of a layer's patch (or of ``window`` of it)."""
     o, ex, ey = _axis_px(b, h_mm)
     ppm = b.c.proj.px_per_mm(h_mm * 1e-3)
-    if window is None:
-        xx, yy = b.c.grid(lay.x0, lay.y0, *lay.height.shape)
-    else:
-        r0, c0 = window[0].start, window[1].start
-        xx, yy = b.c.grid(lay.x0 + c0, lay.y0 + r0, window[0].stop - r0, window[1].stop - c0)
+    xx, yy = b.grid(lay, window)
     dx, dy = xx - np.float32(o[0]), yy - np.float32(o[1])
     return ((dx * ex[0] + dy * ex[1]) / ppm).astype(np.float32), ((dx * ey[0] + dy * ey[1]) / ppm).astype(np.float32)
 
@@ -137,9 +133,7 @@ def _traces(b: _Builder, lay: Layer, rng: np.random.Generator, n: int, *, streng
             a += rng.choice([-1, 1]) * math.pi / 4
         cv2.polylines(tr, [np.int32(np.array(pts) * 16)], False, 255, max(1, int(width_mm * ppm)), cv2.LINE_AA, 4)
         cv2.circle(tr, tuple(int(v * 16) for v in pts[-1]), int(0.45 * ppm * 16), 255, -1, cv2.LINE_AA, 4)
-    ys, xs = np.nonzero(tr)  # elsewhere the albedo stays as it is
-    a = (tr[ys, xs].astype(np.float32) / 255.0)[..., None]
-    lay.albedo[ys, xs] = lay.albedo[ys, xs] * (1 + strength * a) + 0.02 * a
+    _brighten_drawn(lay.albedo, tr, strength, 0.02)
 
 
 def _bus(b: _Builder, lay: Layer, rng: np.random.Generator, p0, p1, n: int, pitch_mm: float, h_mm: float) -> None:
@@ -166,11 +160,7 @@ def _bus(b: _Builder, lay: Layer, rng: np.random.Generator, p0, p1, n: int, pitc
     shift = np.int32([c0 * 16, r0 * 16])
     for q in lines:
         cv2.polylines(tr, [q - shift], False, 255, 1, cv2.LINE_AA, 4)
-    ys, xs = np.nonzero(tr)
-    a = (tr[ys, xs].astype(np.float32) / 255.0 * max(0.3, min(1.0, 0.25 * ppm)))[..., None]
-    ys += r0
-    xs += c0
-    lay.albedo[ys, xs] = lay.albedo[ys, xs] * (1 + 0.28 * a)
+    _brighten_drawn(lay.albedo, tr, 0.28, weight=max(0.3, min(1.0, 0.25 * ppm)), at=(r0, c0))
 
 
 def _silk_box(b: _Builder, lay: Layer, box, h_mm: float, color, *, width_mm: float = 0.25) -> None:

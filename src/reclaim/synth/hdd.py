@@ -18,7 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .materials import material_patch, value_noise
+from .materials import _tint, material_patch, value_noise
 from .scene2d import NEG, Canvas, Layer, circle_mm, copy_where, rect_mm
 from .screwheads import HEAD_TYPE_NAMES, HEAD_TYPES, apply_host_artefact, artefact_layer, screw_layer
 
@@ -183,15 +183,18 @@ class _Builder:
         cv2.fillPoly(m, [q - shift for q in pts], 1, cv2.LINE_8, 4)
         return within, m.astype(bool)
 
+    def grid(self, lay: Layer, window: tuple[slice, slice] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Image pixel-centre coordinates of a layer's patch, or of ``window`` of it: xx (1, w), yy (h, 1)."""
+        if window is None:
+            return self.c.grid(lay.x0, lay.y0, *lay.height.shape)
+        r0, c0 = window[0].start, window[1].start
+        return self.c.grid(lay.x0 + c0, lay.y0 + r0, window[0].stop - r0, window[1].stop - c0)
+
     def local_rho(self, lay: Layer, center_mm: tuple[float, float], h_mm: float, *,
                   window: tuple[slice, slice] | None = None) -> np.ndarray:
         """Distance (mm) of each patch pixel (or each pixel of ``window``) from a device point."""
         u = self.px(center_mm, h_mm)
-        if window is None:
-            xx, yy = self.c.grid(lay.x0, lay.y0, *lay.height.shape)
-        else:
-            r0, c0 = window[0].start, window[1].start
-            xx, yy = self.c.grid(lay.x0 + c0, lay.y0 + r0, window[0].stop - r0, window[1].stop - c0)
+        xx, yy = self.grid(lay, window)
         ppm = self.c.proj.px_per_mm(h_mm * 1e-3)
         r = (xx - np.float32(u[0])) ** 2 + (yy - np.float32(u[1])) ** 2  # (h, w) float32
         np.sqrt(r, out=r)
@@ -464,6 +467,20 @@ class _Builder:
 # ------------------------------------------------------------------------------------------
 
 
+def _brighten_drawn(albedo: np.ndarray, drawn: np.ndarray, gain: float, offset: float = 0.0, *,
+                   weight: float = 1.0, at: tuple[int, int] = (0, 0)) -> None:
+    """``albedo * (1 + gain * a) + offset * a`` with ``a = drawn / 255 * weight``, in place.
+
+    Only the pixels ``drawn`` (uint8 strokes: traces, buses) covers change; elsewhere the factor is
+    exactly 1. ``at``: (row, column) of ``drawn``'s origin in ``albedo``.
+    """
+    ys, xs = np.nonzero(drawn)
+    a = (drawn[ys, xs].astype(np.float32) / 255.0 * weight)[..., None]
+    ys += at[0]
+    xs += at[1]
+    albedo[ys, xs] = albedo[ys, xs] * (1 + gain * a) + offset * a
+
+
 def _sector(center, r0, r1, a0, a1, n=40) -> np.ndarray:
     t = np.linspace(a0, a1, n)
     outer = np.stack([center[0] + r1 * np.cos(t), center[1] + r1 * np.sin(t)], 1)
@@ -625,7 +642,7 @@ def _lid(b, rng, L, Wd, s, hs, rim_h, rim_w, pc, pivot, lid_pts, lid_type, i_bay
         win, m = r
         lab[win] = m
         tint = 1.0 + 0.02 * grain[win]
-        copy_where(lid.albedo[win], cv2.merge([col[c] * tint for c in range(3)]), m)
+        copy_where(lid.albedo[win], _tint(tint, col), m)
         lid.gloss[win][m] = 0.12
         lid.mirror[win][m] = 0.0
         hw = lid.height[win]
@@ -892,9 +909,7 @@ def _pcb_side(b, rng, L, Wd, s, hs, rim_h, pc, small_type, params) -> None:
             pts.append(p.copy())
         cv2.polylines(tr, [np.int32(np.array(pts) * 16)], False, 255, max(1, int(0.25 * ppm)), cv2.LINE_AA, 4)
         cv2.circle(tr, tuple(int(v * 16) for v in pts[-1]), int(0.4 * ppm * 16), 255, -1, cv2.LINE_AA, 4)
-    ys, xs = np.nonzero(tr)  # elsewhere the albedo stays as it is
-    a = (tr[ys, xs].astype(np.float32) / 255.0)[..., None]
-    pcb.albedo[ys, xs] = pcb.albedo[ys, xs] * (1 + 0.35 * a) + 0.03 * a
+    _brighten_drawn(pcb.albedo, tr, 0.35, 0.03)
     # silkscreen text and outlines
     for _ in range(int(rng.integers(2, 6))):
         bx, by = rng.uniform(x0 + 5, L - 30) if L - 30 > x0 + 5 else x0 + 5, rng.uniform(6, Wd - 14)

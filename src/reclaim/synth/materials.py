@@ -50,12 +50,13 @@ __all__ = [
 # ------------------------------------------------------------------------------------------
 
 
-def _tint(plane: np.ndarray, color: np.ndarray) -> np.ndarray:
-    """``plane[..., None] * color`` as an (h, w, 3) image, computed plane by plane and merged.
+def _tint(plane: np.ndarray, color: np.ndarray, *, dst: np.ndarray | None = None) -> np.ndarray:
+    """``plane[..., None] * color`` as an (h, w, 3) image, computed plane by plane and merged
+    (into ``dst`` when given).
 
     The same numbers; a broadcast over a trailing axis of 3 is several times slower.
     """
-    return cv2.merge([np.ascontiguousarray(plane * color[c]) for c in range(3)])
+    return cv2.merge([np.ascontiguousarray(plane * color[c]) for c in range(3)], dst=dst)
 
 
 def value_noise(rng: np.random.Generator, h: int, w: int, *, cell: float, octaves: int = 3,
@@ -489,7 +490,7 @@ def _light_rows(rs: slice, gx: np.ndarray, gy: np.ndarray, gl: np.ndarray, mr: n
     spec = gl * (0.25 * d8 + 1.2 * d64) * shadow
     # per colour plane, then merged: a (h, w, 1) * (3,) broadcast is several times slower
     cv2.merge([sky * amb[c] + dw * key[c] for c in range(3)], dst=mult)
-    cv2.merge([np.ascontiguousarray(spec * key[c]) for c in range(3)], dst=add)
+    _tint(spec, key, dst=add)
     # room reflection: out = (1 - m) * albedo * lum + m * refl * (0.55 + 0.45 albedo) * s + spec
     if box is None:
         return
