@@ -122,7 +122,9 @@ def test_builders_make_varied_scenes():
 
 
 @SETTINGS
-@given(seeds=st.lists(st.integers(0, 2**31 - 1), min_size=1, max_size=3, unique=True))
+# image ids are seed % 100000 + 1: seeds that share one (0 and 100000) would get a new id from the
+# writer, which keeps a set's image ids unique
+@given(seeds=st.lists(st.integers(0, 2**31 - 1), min_size=1, max_size=3, unique_by=lambda s: s % 100_000))
 def test_coco_round_trip_is_exact(tmp_path, seeds):
     scenes = {s.metadata["file_name"]: s for s in (random_scene(x) for x in seeds)}
     path = write_coco(tmp_path / "ann.json", scenes)
