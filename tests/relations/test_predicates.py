@@ -134,3 +134,21 @@ def test_full_resolution_masks_are_scaled():
     screws = [s.replace(center_xy=s.center_xy * 4, radius_px=s.radius_px * 4) for s in scene.screws]
     got = predicate_set(derive(Scene(components=big, screws=screws, image_size=(2400, 3200))).predicates, ("screw_fastens", "contains"))
     assert got == {p for p in truth if p[0] in ("screw_fastens", "contains")}
+
+
+@pytest.mark.parametrize("x_end", [352, 356])
+def test_gap_between_takes_a_part_along_a_short_stretch_of_a_long_gap(x_end):
+    """A long channel in the bay that reaches the platter only at its end: the platter covers
+    12-15 % of the band around the outline, enough by default (12 %), not at 15 %."""
+    h, w = 600, 800
+    platter = np.zeros((h, w), bool)
+    platter[:, 320:] = True
+    comps = [Component.from_mask(~platter, id="bay_0", label="bay"),
+             Component.from_mask(platter, id="platter_0", label="platter")]
+    scene = Scene(components=comps, gaps=[Gap(id="gap_0")], image_size=(h, w))
+    ctx = PredicateContext(gap_outlines_px={"gap_0": np.array([[40, 300], [x_end, 300], [x_end, 310], [40, 310]], float)})
+    got = [p for p in derive(scene, context=ctx).predicates if p.name == "gap_between"]
+    assert [p.args for p in got] == [("gap_0", "bay_0", "platter_0")]
+    assert 0.12 <= got[0].params["shares"][1] < 0.15
+    strict = derive(scene, config=RelationsConfig(gap_between_share=0.15), context=ctx).predicates
+    assert not [p for p in strict if p.name == "gap_between"]

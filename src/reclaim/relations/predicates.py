@@ -17,8 +17,8 @@ Vocabulary (arguments are entity ids):
 ``wire_connects(wire, part_a, part_b)``
     the wire's two end points lie on two different parts (grown by ``next_to_px``).
 ``gap_between(gap, part_a, part_b)``
-    the two parts that cover the largest shares (>= 15 % each) of a band of ``gap_between_px``
-    around the gap's opening outline in the image.
+    the two parts that cover the largest shares (>= ``gap_between_share``, 12 %, each) of a band
+    of ``gap_between_px`` around the gap's opening outline in the image.
 ``next_to(a, b)``
     the masks come closer than ``next_to_px`` and neither contains the other (symmetric).
 ``contains(a, b)``
@@ -349,7 +349,7 @@ def _gaps(gaps: list[Gap], masks: _Masks, cfg: RelationsConfig, outlines: dict[s
         if total == 0:
             continue
         shares = np.array([(m & region).sum() / total for m in masks.masks])
-        order = [i for i in np.argsort(-shares) if shares[i] >= 0.15][:2]
+        order = [i for i in np.argsort(-shares) if shares[i] >= cfg.gap_between_share][:2]
         if len(order) == 2:
             a, b = order
             out.append(Predicate(name="gap_between", args=(g.id, masks.comps[a].id, masks.comps[b].id),
