@@ -125,3 +125,21 @@ def test_tiled_detection_merges_into_full_resolution(untrained):
     assert all(c.mask.shape == (150, 210) for c in comps)
     scores = [c.score for c in comps]
     assert scores == sorted(scores, reverse=True)
+
+
+def test_mask_nms_drops_a_second_view_of_a_part_of_its_class_only():
+    from reclaim.components.segmenter import _mask_nms
+
+    full = np.ones((40, 200), bool)                 # a long flex cable at (10, 10)
+    part = np.ones((40, 150), bool)                 # a second detection of most of it
+    other = np.ones((40, 40), bool)
+    crops = [(full, (10, 10)), (part, (10, 10)), (part, (10, 10)), (other, (300, 300)), (full, (10, 100))]
+    scores = np.array([0.99, 0.9, 0.8, 0.7, 0.6])
+    labels = np.array([0, 0, 1, 0, 0])
+    # 1: IoU 0.75 with 0, same class: dropped; 2: same mask, other class: kept; 3: apart: kept;
+    # 4: shifted by 90 of 200 px, IoU 110 / 290 < 0.5: kept
+    assert _mask_nms(scores, labels, crops, 0.5, 100) == [0, 2, 3, 4]
+    assert _mask_nms(scores, labels, crops, 0.75, 100) == [0, 2]
+    assert _mask_nms(scores, labels, crops, 0.5, 2) == [0, 2]
+    # by score the other way round: 0 is now the second view of 1
+    assert _mask_nms(scores[::-1].copy(), labels, crops, 0.5, 100) == [4, 3, 2, 1]

@@ -190,9 +190,13 @@ class ComponentSegmenter:
             boxes, scores, labels, crops = self._tiled(rgb)
         else:
             boxes, scores, labels, probs, _ = self._predict(rgb)
-            keep = np.flatnonzero(scores >= cfg.score_threshold)[: cfg.max_detections]
+            keep = np.flatnonzero(scores >= cfg.score_threshold)
             boxes, scores, labels = boxes[keep], scores[keep], labels[keep]
             crops = paste_masks(probs[keep], boxes, (H, W), threshold=self.mask_thresholds(labels))
+            # the network's NMS compares boxes: a second, partial view of a long part (a flex
+            # cable) can keep a box of its own while its mask lies inside the first one's
+            kept = _mask_nms(scores, labels, crops, cfg.score_threshold, cfg.max_detections)
+            boxes, scores, labels, crops = boxes[kept], scores[kept], labels[kept], [crops[i] for i in kept]
         masks = np.zeros((len(crops), H, W), bool)
         for i, (c, (x0, y0)) in enumerate(crops):
             masks[i, y0:y0 + c.shape[0], x0:x0 + c.shape[1]] = c
@@ -220,13 +224,7 @@ class ComponentSegmenter:
         scores = np.concatenate([p[1] for p in parts])
         labels = np.concatenate([p[2] for p in parts])
         crops = [c for p in parts for c in p[3]]
-        order = [i for i in np.argsort(-scores, kind="stable") if scores[i] >= cfg.score_threshold]
-        kept: list[int] = []
-        for i in order:
-            if all(labels[j] != labels[i] or _crop_iou(crops[i], crops[j]) < 0.5 for j in kept):
-                kept.append(i)
-            if len(kept) >= cfg.max_detections:
-                break
+        kept = _mask_nms(scores, labels, crops, cfg.score_threshold, cfg.max_detections)
         return boxes[kept], scores[kept], labels[kept], [crops[i] for i in kept]
 
     # -- entities ---------------------------------------------------------------------------------
@@ -272,6 +270,20 @@ class ComponentSegmenter:
         return Entities(out)
 
     __call__ = segment
+
+
+def _mask_nms(scores: np.ndarray, labels: np.ndarray, crops: list, score_threshold: float, max_detections: int,
+              iou: float = 0.5) -> list[int]:
+    """Per-class mask NMS: by decreasing score, keep a detection unless its mask overlaps a kept one
+    of its class by ``iou`` or more. Returns the kept indices (at most ``max_detections``)."""
+    order = [i for i in np.argsort(-scores, kind="stable") if scores[i] >= score_threshold]
+    kept: list[int] = []
+    for i in order:
+        if len(kept) >= max_detections:
+            break
+        if all(labels[j] != labels[i] or _crop_iou(crops[i], crops[j]) < iou for j in kept):
+            kept.append(int(i))
+    return kept
 
 
 def _crop_iou(a: tuple[np.ndarray, tuple[int, int]], b: tuple[np.ndarray, tuple[int, int]]) -> float:
