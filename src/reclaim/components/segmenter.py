@@ -274,8 +274,10 @@ class ComponentSegmenter:
 
 def _mask_nms(scores: np.ndarray, labels: np.ndarray, crops: list, score_threshold: float, max_detections: int,
               iou: float = 0.5) -> list[int]:
-    """Per-class mask NMS: by decreasing score, keep a detection unless its mask overlaps a kept one
-    of its class by ``iou`` or more. Returns the kept indices (at most ``max_detections``)."""
+    """Per-class mask NMS: the kept indices (at most ``max_detections``), by decreasing score.
+
+    A detection is kept unless its mask overlaps a kept one of its class by ``iou`` or more.
+    """
     order = [i for i in np.argsort(-scores, kind="stable") if scores[i] >= score_threshold]
     kept: list[int] = []
     for i in order:
