@@ -143,3 +143,20 @@ def test_mask_nms_drops_a_second_view_of_a_part_of_its_class_only():
     assert _mask_nms(scores, labels, crops, 0.5, 2) == [0, 2]
     # by score the other way round: 0 is now the second view of 1
     assert _mask_nms(scores[::-1].copy(), labels, crops, 0.5, 100) == [4, 3, 2, 1]
+
+
+def test_whole_image_detect_drops_a_second_view_of_a_part(untrained, monkeypatch):
+    """A long part and a partial view of it, both from the network, whose masks overlap by half or
+    more: the lower-scored one of the same class goes; another class or a part apart stays."""
+    from reclaim.components import ComponentSegmenter
+
+    seg = ComponentSegmenter(untrained.config, model=(untrained.model, untrained.card))
+    boxes = np.array([[10.0, 10.0, 210.0, 50.0], [10.0, 10.0, 150.0, 50.0], [10.0, 10.0, 150.0, 50.0],
+                      [300.0, 200.0, 340.0, 240.0]])
+    probs = np.ones((4, 28, 28), np.float32)
+    fake = (boxes, np.array([0.99, 0.9, 0.8, 0.7], np.float32), np.array([0, 0, 1, 0]), probs, 1.0)
+    monkeypatch.setattr(seg, "_predict", lambda rgb: fake)
+    det = seg.detect(np.zeros((300, 400, 3), np.uint8))
+    assert det["scores"].tolist() == pytest.approx([0.99, 0.8, 0.7])
+    assert det["labels"].tolist() == [0, 1, 0]
+    assert det["masks"][0, 30, 200] and not det["masks"][0, 100, 100]
