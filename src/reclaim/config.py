@@ -336,6 +336,7 @@ class RelationsConfig(BlockConfig):
     fastens_margin_px: float = Field(5.0, ge=0, description="screw_fastens: screw centre inside the part grown by this (px)")
     contains_ratio: float = Field(0.9, ge=0, le=1, description="contains: share of b's mask inside a")
     gap_between_px: float = Field(15.0, ge=0, description="gap_between: part within this of the gap outline (px)")
+    reference_px: int | None = Field(1382, gt=0, description="the *_px thresholds are pixels of an image with this longest side; other sizes scale them (None: pixels of the image itself)")
     gap_between_share: float = Field(0.12, ge=0, le=1, description="gap_between: least share of the band around the gap outline each of the two parts covers")
 
 

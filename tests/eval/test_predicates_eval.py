@@ -30,7 +30,7 @@ def _truth() -> tuple[Scene, dict[str, np.ndarray]]:
     bay[20:280, 30:370] = True
     bay &= ~platter.astype(bool) & ~magnet
     pcb = np.zeros((H, W), bool)
-    pcb[100:200, 376:396] = True  # beside the bay, outside it
+    pcb[100:200, 374:394] = True  # beside the bay (5 px), outside it
     comps = [Component.from_mask(bay, id="bay_0", label="bay"),
              Component.from_mask(platter.astype(bool), id="platter_0", label="platter"),
              Component.from_mask(magnet, id="magnet_0", label="magnet"),

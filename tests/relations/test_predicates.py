@@ -99,8 +99,9 @@ def test_heights_from_depth_map():
 
 def test_thresholds_come_from_config():
     scene, _, _ = drive_scene(1)
-    near = predicate_set(derive(scene, config=RelationsConfig(next_to_px=80)).predicates)
-    far = predicate_set(derive(scene, config=RelationsConfig(next_to_px=1)).predicates)
+    # pixels of this 800x600 image itself (reference_px None): the parts are 60 px apart
+    near = predicate_set(derive(scene, config=RelationsConfig(next_to_px=80, reference_px=None)).predicates)
+    far = predicate_set(derive(scene, config=RelationsConfig(next_to_px=1, reference_px=None)).predicates)
     assert ("next_to", "platter_0", "magnet_0") in near
     assert ("next_to", "platter_0", "magnet_0") not in far
 
@@ -152,3 +153,30 @@ def test_gap_between_takes_a_part_along_a_short_stretch_of_a_long_gap(x_end):
     assert 0.12 <= got[0].params["shares"][1] < 0.15
     strict = derive(scene, config=RelationsConfig(gap_between_share=0.15), context=ctx).predicates
     assert not [p for p in strict if p.name == "gap_between"]
+
+
+def _upscaled(scene, outlines, k):
+    """The same scene photographed at k times the resolution."""
+    h, w = scene.image_size
+    comps = [Component.from_mask(cv2.resize(c.mask.astype(np.uint8), (w * k, h * k), interpolation=cv2.INTER_NEAREST) > 0,
+                                 id=c.id, label=c.label, height_m=c.height_m) for c in scene.components]
+    screws = [sc.replace(center_xy=tuple(np.asarray(sc.center_xy) * k), radius_px=sc.radius_px * k) for sc in scene.screws]
+    wires = [wi.replace(polylines=[p * k for p in wi.polylines], width_px=wi.width_px * k,
+                        endpoints_xy=np.asarray(wi.endpoints_xy) * k, length_px=wi.length_px * k) for wi in scene.wires]
+    big = scene.replace(components=comps, screws=screws, wires=wires, image_size=(h * k, w * k))
+    return big, {g: o * k for g, o in outlines.items()}
+
+
+def test_the_same_framing_at_another_resolution_gives_the_same_relations():
+    scene, _, outlines = drive_scene(7)
+    names = ("screw_fastens", "contains", "next_to", "gap_between", "wire_connects", "above")
+    for cfg in (RelationsConfig(), RelationsConfig(next_to_px=70), RelationsConfig(next_to_px=55)):
+        small = predicate_set(derive(scene, config=cfg, context=PredicateContext(gap_outlines_px=outlines)).predicates, names)
+        big_scene, big_outlines = _upscaled(scene, outlines, 3)
+        big = predicate_set(derive(big_scene, config=cfg, context=PredicateContext(gap_outlines_px=big_outlines)).predicates, names)
+        assert big == small
+    # in pixels of each image instead, a 3x photo reads the parts as three times closer
+    cfg = RelationsConfig(next_to_px=70, reference_px=None)
+    small = predicate_set(derive(scene, config=cfg).predicates, ("next_to",))
+    big = predicate_set(derive(_upscaled(scene, outlines, 3)[0], config=cfg).predicates, ("next_to",))
+    assert big < small

@@ -3,8 +3,10 @@
 Each rule is written in its docstring and in docs/relations.md. Masks are the *visible* instance
 masks (a part covered by another has a hole there), so rules that need the part's full outline
 use the mask with its holes filled. All rules run on a working copy of the masks scaled so the
-longest image side is ``work_px`` pixels; thresholds in pixels refer to the full image and are
-scaled with it.
+longest image side is ``work_px`` pixels. Thresholds in pixels (``next_to_px``, ``gap_between_px``,
+``fastens_margin_px``) are pixels of an image whose longest side is ``RelationsConfig.reference_px``
+(1382): a photo of the same framing at another resolution (the thesis' 4608x3288 camera) scales
+them, so it gives the same relations.
 
 Vocabulary (arguments are entity ids):
 
@@ -71,9 +73,14 @@ class PredicateContext:
 class _Masks:
     """Component masks at working scale, with filled outlines and distance maps on demand."""
 
-    def __init__(self, comps: list[Component], image_size: tuple[int, int] | None, work_px: int):
+    def __init__(self, comps: list[Component], image_size: tuple[int, int] | None, work_px: int,
+                 reference_px: int | None = None):
         h, w = image_size or _size_from(comps)
         self.scale = min(1.0, work_px / max(h, w, 1))
+        #: image pixels per threshold pixel (thresholds are pixels of a ``reference_px`` image)
+        self.ref = max(h, w, 1) / reference_px if reference_px else 1.0
+        #: working pixels per threshold pixel
+        self.px = self.scale * self.ref
         self.shape = (max(1, round(h * self.scale)), max(1, round(w * self.scale)))
         self.comps = comps
         self.masks: list[np.ndarray] = []
@@ -120,7 +127,7 @@ class _Masks:
             bb = self.box[i]
             if bb is not None:
                 # also close the outline where another part cuts into it from the border
-                k = max(3, int(round(15 * self.scale)) | 1)
+                k = max(3, int(round(15 * self.px)) | 1)
                 # in the window of the mask widened by the kernel: the closing stays within k // 2
                 # of the mask, and the image border (where the erosion counts as set) stays where it is
                 win = tuple(slice(max(0, s.start - k - 1), min(n, s.stop + k + 1))
@@ -233,7 +240,7 @@ def _screw_fastens(screws: list[Screw], masks: _Masks, cfg: RelationsConfig) -> 
         r = max(float(s.radius_px), 1.0)
         # the ring starts 10 % outside the found radius: refined radii are ~5 % off (sd), and a ring on
         # the head's own edge falls into the hole the head leaves in the part's mask
-        pts = _ring(s.center_xy, r * 1.1, r * 1.1 + max(cfg.fastens_margin_px, 2.0 / masks.scale))
+        pts = _ring(s.center_xy, r * 1.1, r * 1.1 + max(cfg.fastens_margin_px * masks.ref, 2.0 / masks.scale))
         # visible masks do not overlap, so at most one part covers most of the ring; where found masks
         # overlap (a head-contacts mask inside a bay mask), the smaller part is the one lying on the
         # other, the one the screw holds down
@@ -252,7 +259,7 @@ def _screw_fastens(screws: list[Screw], masks: _Masks, cfg: RelationsConfig) -> 
 def _pairs(masks: _Masks, cfg: RelationsConfig, heights: np.ndarray, above_m: float) -> list[Predicate]:
     out: list[Predicate] = []
     n = len(masks.comps)
-    near_px = cfg.next_to_px * masks.scale
+    near_px = cfg.next_to_px * masks.px
     contains = np.zeros((n, n), bool)
     for a in range(n):
         for b in range(n):
@@ -303,7 +310,7 @@ def _pairs(masks: _Masks, cfg: RelationsConfig, heights: np.ndarray, above_m: fl
 
 def _wires(wires: list[Wire], masks: _Masks, cfg: RelationsConfig) -> list[Predicate]:
     out = []
-    grow = cfg.next_to_px * masks.scale
+    grow = cfg.next_to_px * masks.px
     for w in wires:
         pts = np.concatenate([p for p in w.polylines if len(p)], axis=0) if w.polylines else np.zeros((0, 2))
         if len(pts) == 0 and w.mask is not None:
@@ -336,7 +343,7 @@ def _wires(wires: list[Wire], masks: _Masks, cfg: RelationsConfig) -> list[Predi
 
 def _gaps(gaps: list[Gap], masks: _Masks, cfg: RelationsConfig, outlines: dict[str, np.ndarray]) -> list[Predicate]:
     out = []
-    band = max(cfg.gap_between_px * masks.scale, 1.0)
+    band = max(cfg.gap_between_px * masks.px, 1.0)
     for g in gaps:
         poly = outlines.get(g.id)
         if poly is None or len(poly) < 3:
@@ -385,7 +392,7 @@ def derive_predicates(scene: Scene, *, config: RelationsConfig | None = None,
     comps = list(scene.components)
     if not comps:
         return []
-    masks = _Masks(comps, scene.image_size, ctx.work_px)
+    masks = _Masks(comps, scene.image_size, ctx.work_px, cfg.reference_px)
     heights = _heights(scene, ctx, masks)
     preds = _screw_fastens(list(scene.screws), masks, cfg)
     preds += _pairs(masks, cfg, heights, ctx.above_m)
