@@ -161,3 +161,25 @@ def test_previous_look_is_offered_within_the_window_only():
     assert prev is not None and len(prev.screws) == len(base.screws)
     assert book.previous(100.0 + 301.0) is None  # too late: a new primary frame
     assert book.previous(50.0) is None  # earlier than the last look
+
+
+def test_the_same_move_at_another_resolution_is_the_same_change():
+    """A magnet moved by 12 px of an 800x600 photo (9 px is the margin there: 15 px of a 1382-px
+    image) and the same move photographed at 3x: both register one move; in pixels of each image
+    (reference_px None) only the 3x photo would."""
+    from tests.relations.test_predicates import _upscaled
+
+    base, _, _ = drive_scene(11)
+    base = base.replace(wires=[], gaps=[])
+    moved = base.replace(components=[Component.from_mask(np.roll(c.mask, 12, axis=1), id=c.id, label=c.label)
+                                     if c.label == "magnet" else c for c in base.components],
+                         screws=[s.replace(center_xy=np.asarray(s.center_xy) + [12, 0]) if s.id == "screw_m" else s
+                                 for s in base.screws])
+    big_base, big_moved = _upscaled(base, {}, 3)[0], _upscaled(moved, {}, 3)[0]
+    for cfg in (BookkeepingConfig(), BookkeepingConfig(move_margin_px=25)):
+        small = kinds(compare_scenes(base, moved, config=cfg))
+        assert kinds(compare_scenes(big_base, big_moved, config=cfg)) == small
+    assert ("moved", "magnet_0") in kinds(compare_scenes(base, moved))
+    plain = BookkeepingConfig(reference_px=None)
+    assert ("moved", "magnet_0") not in kinds(compare_scenes(base, moved, config=plain))
+    assert ("moved", "magnet_0") in kinds(compare_scenes(big_base, big_moved, config=plain))

@@ -320,6 +320,7 @@ class BookkeepingConfig(BlockConfig):
     match_iou: float = Field(0.3, ge=0, le=1, description="minimum mask IoU to match a part between looks")
     window_s: float = Field(300.0, ge=0, description="compare with the previous look if taken within this (s); else new primary frame")
     max_match_px: float = Field(80.0, ge=0, description="entities further apart than this are never the same one (px)")
+    reference_px: int | None = Field(1382, gt=0, description="move_margin_px and max_match_px are pixels of an image with this longest side; other sizes scale them (None: pixels of the image itself)")
     max_match_m: float = Field(0.03, ge=0, description="the same in metres, for entities with 3-D centres only (gaps)")
     gap_move_margin_m: float = Field(0.01, ge=0, description="a gap moved if its centre shifted more (m; a cavity's outline, and so its centre, varies more between looks than a part's)")
     same_overlap: float = Field(0.5, ge=0, le=1, description="two gaps whose openings, or two wires whose masks, overlap this much (share of the smaller) are the same one, not moved")
