@@ -67,13 +67,13 @@ def test_deep_plane_probe_skips_to_the_local_surface_with_the_same_gaps():
     """On a lid-off 3.5" drive the rim plane puts the whole interior below its level; auto then
     skips the plane's clustering and gives exactly what the local surface gives."""
     base = int(np.random.SeedSequence().entropy % 100_000)
-    for i in range(8):  # half of the lid-off drives at this size have it
+    for i in range(40):  # about one lid-off drive in six at this size has it (4 of 24 measured)
         obs, _ = render_scene(np.random.default_rng([5_300_000, base, i]), "hdd", size=(1382, 986), stage="lid_off")
         res = GapDetector().detect(obs)
         if res.plane_too_deep:
             break
     else:
-        raise AssertionError(f"no drive of 8 (base {base}) had more than 100 cm3 below its rim plane")
+        raise AssertionError(f"no drive of 40 (base {base}) had more than 100 cm3 below its rim plane")
     assert res.surface_mode == "local" and any("below its level" in w for w in res.warnings)
     local = GapDetector(surface="local").detect(obs)
     assert [g.volume_cm3 for g in res.gaps] == [g.volume_cm3 for g in local.gaps]
