@@ -205,6 +205,8 @@ def test_head_scale_without_depth_is_the_rigs_on_a_plane_above_the_table():
     bare = dataclasses.replace(obs, depth=None)
     got = head_scale_fn(bare, head_height_mm=25.0)(xy, r)
     assert got == pytest.approx(np.full(2, rig_mm_per_px(bare) * (H - 0.025) / H), rel=2e-3)
-    assert head_scale_fn(obs, head_height_mm=25.0)(xy, r) == pytest.approx(head_scales(obs, xy, r))
+    # with depth: each head its own scale; a head in a hole of the depth map (NaN) falls back to the rig's
+    own, with_depth = head_scales(obs, xy, r), head_scale_fn(obs, head_height_mm=25.0)(xy, r)
+    assert with_depth == pytest.approx(np.where(np.isfinite(own), own, got))
     assert head_scale_fn(obs, head_height_mm=25.0, use_depth=False)(xy, r) == pytest.approx(got)
     assert np.isnan(head_scale_fn(dataclasses.replace(bare, rig=None))(xy, r)).all()
