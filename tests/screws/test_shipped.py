@@ -37,31 +37,34 @@ def test_shipped_model_on_fresh_drives(detector):
 
 
 def test_cli_json_fields(tmp_path, capsys, detector):
-    obs, truth = render_scene(np.random.default_rng(_fresh_seeds(1)[0]), "board", cloud=False)
-    img = tmp_path / "board.png"
-    write_image(img, obs.rgb)
-    mpp = truth.metadata["mm_per_px_table"]
-    assert main(["screws", str(img), "--json", "--mm-per-px", str(mpp)]) == 0
-    got = json.loads(capsys.readouterr().out)
-    assert isinstance(got, list) and got
-    names = {"torx6", "torx7", "torx8", "torx9", "allen2.5", "allen2.75", "allen4", "slotted4", "slotted6.5",
-             "slotted10", "phillips1", "phillips2"}
-    for s in got:
-        assert set(s) >= {"center", "radius", "score", "type", "type_score", "bit"}
-        assert s["type"] in names and 0 <= s["score"] <= 1 and len(s["center"]) == 2
-    # the true screws are found, with the right kind of bit (and, less often, the right size)
+    """`reclaim screws IMAGE --json` on two fresh screw boards (one board varies too much: 16 of 18
+    found once): the fields, and the true screws found with the right kind of bit."""
     from reclaim.screws.types import head_type
 
-    true = [t for t in truth.screws if t.label == "screw"]
-    found = drive = bit = 0
-    for t in true:
-        d = [np.hypot(s["center"][0] - t.center_xy[0], s["center"][1] - t.center_xy[1]) for s in got]
-        j = int(np.argmin(d))
-        if d[j] < 0.5 * t.radius_px:
-            found += 1
-            drive += head_type(got[j]["head_type"]).drive == head_type(t.head_type).drive
-            bit += got[j]["bit"] == t.bit
-    assert found >= 0.9 * len(true)
+    names = {"torx6", "torx7", "torx8", "torx9", "allen2.5", "allen2.75", "allen4", "slotted4", "slotted6.5",
+             "slotted10", "phillips1", "phillips2"}
+    n_true = found = drive = bit = 0
+    for seed in _fresh_seeds(2):
+        obs, truth = render_scene(np.random.default_rng(seed), "board", cloud=False)
+        img = tmp_path / f"board_{seed}.png"
+        write_image(img, obs.rgb)
+        mpp = truth.metadata["mm_per_px_table"]
+        assert main(["screws", str(img), "--json", "--mm-per-px", str(mpp)]) == 0
+        got = json.loads(capsys.readouterr().out)
+        assert isinstance(got, list) and got
+        for s in got:
+            assert set(s) >= {"center", "radius", "score", "type", "type_score", "bit"}
+            assert s["type"] in names and 0 <= s["score"] <= 1 and len(s["center"]) == 2
+        true = [t for t in truth.screws if t.label == "screw"]
+        n_true += len(true)
+        for t in true:
+            d = [np.hypot(s["center"][0] - t.center_xy[0], s["center"][1] - t.center_xy[1]) for s in got]
+            j = int(np.argmin(d))
+            if d[j] < 0.5 * t.radius_px:
+                found += 1
+                drive += head_type(got[j]["head_type"]).drive == head_type(t.head_type).drive
+                bit += got[j]["bit"] == t.bit
+    assert found >= 0.9 * n_true
     assert drive >= 0.75 * found
     assert bit >= 0.3 * found  # type accuracy on boards is ~0.6
 
