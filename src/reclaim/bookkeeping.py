@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import BookkeepingConfig
+from .config import BookkeepingConfig, reference_scale
 from .errors import InputError
 from .scene import Affordance, Change, Entities, Entity, Scene, SceneReport
 
@@ -282,9 +282,8 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
         counters: per-label id counters (updated in place).
     """
     cfg = config or BookkeepingConfig()
-    size = cur.image_size or (prev.image_size if prev is not None else None)
-    if cfg.reference_px and size:  # pixel margins are pixels of a reference_px image
-        r = max(size) / cfg.reference_px
+    r = reference_scale(cur.image_size or (prev.image_size if prev is not None else None), cfg.reference_px)
+    if r != 1.0:  # pixel margins are pixels of a reference_px image
         cfg = cfg.model_copy(update={"max_match_px": cfg.max_match_px * r, "move_margin_px": cfg.move_margin_px * r})
     used = used_ids if used_ids is not None else set()
     counters = counters if counters is not None else {}

@@ -88,6 +88,24 @@ class BlockConfig(BaseModel):
         return out
 
 
+#: longest image side (px) that the pixel thresholds of the relations and the bookkeeping refer to
+REFERENCE_PX = 1382
+
+
+def reference_scale(image_size: tuple[int, int] | None, reference_px: int | None) -> float:
+    """Image pixels per threshold pixel (1 when ``reference_px`` or the size is unknown).
+
+    Thresholds are pixels of an image whose longest side is ``reference_px``, so a photo of the
+    same framing at another resolution scales them.
+
+        >>> reference_scale((3288, 4608), REFERENCE_PX) > 3.3, reference_scale((986, 1382), None)
+        (True, 1.0)
+    """
+    if not reference_px or not image_size:
+        return 1.0
+    return max(image_size) / reference_px
+
+
 def _split(item: str, where: str) -> tuple[str, str]:
     if "=" not in item:
         raise ConfigError(f"{where}: expected key=value, found {item!r}")
@@ -320,7 +338,7 @@ class BookkeepingConfig(BlockConfig):
     match_iou: float = Field(0.3, ge=0, le=1, description="minimum mask IoU to match a part between looks")
     window_s: float = Field(300.0, ge=0, description="compare with the previous look if taken within this (s); else new primary frame")
     max_match_px: float = Field(80.0, ge=0, description="entities further apart than this are never the same one (px)")
-    reference_px: int | None = Field(1382, gt=0, description="move_margin_px and max_match_px are pixels of an image with this longest side; other sizes scale them (None: pixels of the image itself)")
+    reference_px: int | None = Field(REFERENCE_PX, gt=0, description="move_margin_px and max_match_px are pixels of an image with this longest side; other sizes scale them (None: pixels of the image itself)")
     max_match_m: float = Field(0.03, ge=0, description="the same in metres, for entities with 3-D centres only (gaps)")
     gap_move_margin_m: float = Field(0.01, ge=0, description="a gap moved if its centre shifted more (m; a cavity's outline, and so its centre, varies more between looks than a part's)")
     same_overlap: float = Field(0.5, ge=0, le=1, description="two gaps whose openings, or two wires whose masks, overlap this much (share of the smaller) are the same one, not moved")
@@ -337,7 +355,7 @@ class RelationsConfig(BlockConfig):
     fastens_margin_px: float = Field(5.0, ge=0, description="screw_fastens: screw centre inside the part grown by this (px)")
     contains_ratio: float = Field(0.9, ge=0, le=1, description="contains: share of b's mask inside a")
     gap_between_px: float = Field(15.0, ge=0, description="gap_between: part within this of the gap outline (px)")
-    reference_px: int | None = Field(1382, gt=0, description="the *_px thresholds are pixels of an image with this longest side; other sizes scale them (None: pixels of the image itself)")
+    reference_px: int | None = Field(REFERENCE_PX, gt=0, description="the *_px thresholds are pixels of an image with this longest side; other sizes scale them (None: pixels of the image itself)")
     gap_between_share: float = Field(0.12, ge=0, le=1, description="gap_between: least share of the band around the gap outline each of the two parts covers")
 
 

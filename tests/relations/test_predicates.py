@@ -170,13 +170,13 @@ def _upscaled(scene, outlines, k):
 def test_the_same_framing_at_another_resolution_gives_the_same_relations():
     scene, _, outlines = drive_scene(7)
     names = ("screw_fastens", "contains", "next_to", "gap_between", "wire_connects", "above")
+    big_scene, big_outlines = _upscaled(scene, outlines, 3)
     for cfg in (RelationsConfig(), RelationsConfig(next_to_px=70), RelationsConfig(next_to_px=55)):
         small = predicate_set(derive(scene, config=cfg, context=PredicateContext(gap_outlines_px=outlines)).predicates, names)
-        big_scene, big_outlines = _upscaled(scene, outlines, 3)
         big = predicate_set(derive(big_scene, config=cfg, context=PredicateContext(gap_outlines_px=big_outlines)).predicates, names)
         assert big == small
     # in pixels of each image instead, a 3x photo reads the parts as three times closer
     cfg = RelationsConfig(next_to_px=70, reference_px=None)
     small = predicate_set(derive(scene, config=cfg).predicates, ("next_to",))
-    big = predicate_set(derive(_upscaled(scene, outlines, 3)[0], config=cfg).predicates, ("next_to",))
+    big = predicate_set(derive(big_scene, config=cfg).predicates, ("next_to",))
     assert big < small

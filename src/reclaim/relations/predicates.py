@@ -47,7 +47,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..config import RelationsConfig
+from ..config import RelationsConfig, reference_scale
 from ..scene import Component, Gap, Predicate, Scene, Screw, Wire
 
 __all__ = ["derive_predicates", "PredicateContext"]
@@ -78,7 +78,7 @@ class _Masks:
         h, w = image_size or _size_from(comps)
         self.scale = min(1.0, work_px / max(h, w, 1))
         #: image pixels per threshold pixel (thresholds are pixels of a ``reference_px`` image)
-        self.ref = max(h, w, 1) / reference_px if reference_px else 1.0
+        self.ref = reference_scale((h, w), reference_px)
         #: working pixels per threshold pixel
         self.px = self.scale * self.ref
         self.shape = (max(1, round(h * self.scale)), max(1, round(w * self.scale)))
