@@ -88,7 +88,8 @@ class BlockConfig(BaseModel):
         return out
 
 
-#: longest image side (px) that the pixel thresholds of the relations and the bookkeeping refer to
+#: longest image side (px) that the pixel thresholds of the relations, the bookkeeping and the wire
+#: segments refer to
 REFERENCE_PX = 1382
 
 
@@ -143,11 +144,11 @@ class ScrewConfig(BlockConfig):
     hough_method: Literal["gradient", "gradient_alt"] = Field(
         "gradient_alt", description="OpenCV HOUGH_GRADIENT_ALT (default: 97% recall on renders) or HOUGH_GRADIENT")
     dp: float = Field(1.0, gt=0, description="inverse accumulator resolution (cv2.HoughCircles dp)")
-    min_dist_px: float = Field(20.0, gt=0, description="minimum distance between circle centres (px)")
+    min_dist_px: float = Field(20.0, gt=0, description="minimum distance between circle centres (px at the working scale)")
     param1: float | None = Field(None, gt=0, description="Canny high threshold; None: 100 (gradient), 150 (ALT)")
     param2: float | None = Field(
         None, gt=0, description="accumulator votes (gradient; None: 30) or circle perfectness 0..1 (ALT; None: 0.7)")
-    min_radius_px: int = Field(8, ge=0, description="smallest head radius (px), unless given in mm")
+    min_radius_px: int = Field(8, ge=0, description="smallest head radius (px at the working scale), unless given in mm")
     max_radius_px: int = Field(80, ge=0, description="largest head radius (px at the working scale), unless in mm")
     min_radius_mm: float | None = Field(None, gt=0, description="smallest head radius in mm (uses the calibration)")
     max_radius_mm: float | None = Field(None, gt=0, description="largest head radius in mm (uses the calibration)")
@@ -231,8 +232,9 @@ class WireConfig(BlockConfig):
         "up to this size is one tile")
     tile_overlap: int = Field(64, ge=0, description="overlap between tiles, blended without seams (px)")
     threshold: float = Field(0.5, ge=0, le=1, description="wire probability threshold")
-    min_segment_px: int = Field(200, ge=0, description="smallest wire segment kept (pixels of the input image)")
-    cut_clearance_px: float = Field(40.0, ge=0, description="cut points keep this far from ends, crossings, part edges")
+    min_segment_px: int = Field(200, ge=0, description="smallest wire segment kept (pixels; an area)")
+    cut_clearance_px: float = Field(40.0, ge=0, description="cut points keep this far from ends, crossings, part edges (px)")
+    reference_px: int | None = Field(REFERENCE_PX, gt=0, description="min_segment_px and cut_clearance_px are pixels of an image with this longest side; other sizes scale them (the area by the square; None: pixels of the image itself)")
     max_cut_points: int = Field(3, ge=0, description="most cut points suggested per wire segment")
     weights: str | None = Field(None, description="weights file; None = shipped")
 

@@ -37,8 +37,9 @@ def _discs(rng, n=8, size=(900, 640)):
 def test_hough_finds_drawn_discs_in_full_resolution_pixels(method, work_width):
     rng = np.random.default_rng(11)
     rgb, truth = _discs(rng)
-    cfg = ScrewConfig(hough_method=method, work_width_px=work_width, auto_roi=False, min_radius_px=10,
-                      max_radius_px=40)
+    s = min(1.0, work_width / 900)  # the radius range is in pixels of the working image
+    cfg = ScrewConfig(hough_method=method, work_width_px=work_width, auto_roi=False,
+                      min_radius_px=round(10 * s), max_radius_px=round(40 * s))
     c = find_candidates(rgb, cfg)
     iou = circle_iou(truth[:, :2], truth[:, 2], c.center_xy, c.radius)
     found = iou.max(axis=1) >= 0.8
@@ -59,6 +60,24 @@ def test_radius_range_in_mm_goes_through_the_scale():
     assert len(find_candidates(rgb, big, mm_per_px=0.1)) >= len(truth)
     got = find_candidates(rgb, small, mm_per_px=0.1)
     assert (got.radius <= 10.5).all()
+
+
+def test_the_same_framing_at_a_higher_resolution_gives_the_same_candidates():
+    """Radii and distances in pixels are pixels of the working image: at 3.3x (a 4608 px photo of what a
+    1382 px one shows) the heads of 47-100 px are looked for, not cut off at the 1x range's 80 px."""
+    rng = np.random.default_rng(5)
+    rgb, truth = _discs(rng)
+    f = 10 / 3
+    big = cv2.resize(rgb, None, fx=f, fy=f, interpolation=cv2.INTER_CUBIC)
+    cfg = ScrewConfig(auto_roi=False)  # 8-80 px at 0.11 mm/px
+    one = find_candidates(rgb, cfg, mm_per_px=0.12)
+    three = find_candidates(big, cfg, mm_per_px=0.12 / f)
+    assert three.meta["work_scale"] == pytest.approx(0.12 / f / 0.11)
+    assert three.meta["radius_range_px"] == pytest.approx([8 / three.meta["work_scale"], 80 / three.meta["work_scale"]])
+    for c in (one, three):
+        k = 1.0 if c is one else f
+        iou = circle_iou(truth[:, :2] * k, truth[:, 2] * k, c.center_xy, c.radius)
+        assert (iou.max(axis=1) >= 0.8).all(), iou.max(axis=1)
 
 
 def test_crops_are_centred_and_scaled():

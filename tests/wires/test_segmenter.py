@@ -97,3 +97,32 @@ def test_shipped_model_on_fresh_full_size_scenes(seg):
     assert np.mean(ious) >= 0.70, (seed, ious)
     assert np.mean(ssims) >= 0.95, (seed, ssims)
     assert hp_px == 0 or hp_fp / hp_px <= 0.05, seed
+
+
+@needs_weights
+def test_segment_thresholds_follow_the_resolution(seg):
+    """The same drawn wires at 1382 and at 3x: the same segments, cut points 3x as far out.
+
+    With ``reference_px: None`` the 3x image keeps a speck the 1x one drops (its area counts in the
+    large image's pixels) and places cut points within 40 px of the crossing, a third of the distance.
+    """
+    import cv2
+
+    H, W = 460, 1382
+    prob = np.zeros((H, W), np.float32)
+    cv2.line(prob, (60, 230), (1320, 230), 0.9, 9)          # a long wire
+    cv2.line(prob, (700, 20), (700, 440), 0.9, 9)           # crossing it
+    cv2.circle(prob, (200, 60), 6, 0.9, -1)                 # a speck of 113 px, under min_segment_px
+    big = cv2.resize(prob, (3 * W, 3 * H), interpolation=cv2.INTER_LINEAR)
+    rgb, rgb3 = np.zeros((H, W, 3), np.uint8), np.zeros((3 * H, 3 * W, 3), np.uint8)
+    small, large = seg.segment(rgb, prob=prob), seg.segment(rgb3, prob=big)
+    assert len(small) == len(large) == 1
+    c1 = np.asarray(small[0].cut_points_xy, float)
+    c3 = np.asarray(large[0].cut_points_xy, float) / 3
+    assert len(c1) == len(c3) >= 2
+    d = np.hypot(*(c1[:, None] - c3[None]).transpose(2, 0, 1)).min(axis=1)
+    assert d.max() < 15, (c1, c3)
+    # every cut point keeps 40 px of a 1382 px image (120 px at 3x) from the crossing
+    assert (np.hypot(*(c3 - [700, 230]).T) >= 40 - 1).all()
+    plain = WireSegmenter(WireConfig(reference_px=None), threads=1)
+    assert len(plain.segment(rgb3, prob=big)) == 2

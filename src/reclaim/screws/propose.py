@@ -8,7 +8,10 @@ margin) is resized to the classifier's input.
 The Hough stage runs at a working scale: the photo is scaled so that it is at most
 ``work_width_px`` wide, or, when the image scale is known (``mm_per_px``, from the calibration),
 so that a pixel covers ``work_mm_per_px``; radii given in millimetres (``min_radius_mm``) go
-through the same scale. Candidates are reported in the full-resolution pixels of the photo.
+through the same scale, and radii and distances in pixels (``min_radius_px``, ``max_radius_px``,
+``min_dist_px``) are pixels of the working image: the same heads are looked for in a 4608 x 3288 photo
+as in a 1382 x 986 one of the same framing. Candidates are reported in the full-resolution pixels of
+the photo.
 
     >>> cands = find_candidates(rgb, ScrewConfig(), mm_per_px=0.11)   # doctest: +SKIP
     >>> crops = crop_candidates(rgb, cands.center_xy, cands.radius, size=96)
@@ -152,22 +155,24 @@ def find_candidates(rgb: np.ndarray, cfg: ScrewConfig | None = None, *, mm_per_p
     k = int(cfg.blur_ksize) | 1
     if k > 1:
         grey = cv2.medianBlur(grey, k)
-    rmin, rmax = float(cfg.min_radius_px), float(cfg.max_radius_px)
+    # the radius range and the centre distance in pixels are pixels of the working image (whose scale
+    # is the same whatever the photo's resolution), so a 4608 px photo keeps the heads a 1382 px one has
+    rmin_w, rmax_w = float(cfg.min_radius_px), float(cfg.max_radius_px)
     if mm_per_px:
         if cfg.min_radius_mm is not None:
-            rmin = cfg.min_radius_mm / mm_per_px
+            rmin_w = cfg.min_radius_mm / mm_per_px * s
         if cfg.max_radius_mm is not None:
-            rmax = cfg.max_radius_mm / mm_per_px
-    rmin_w, rmax_w = max(1, int(round(rmin * s))), max(2, int(round(rmax * s)))
+            rmax_w = cfg.max_radius_mm / mm_per_px * s
+    rmin_w, rmax_w = max(1, int(round(rmin_w))), max(2, int(round(rmax_w)))
     if cfg.hough_method == "gradient_alt":
         method, p1, p2 = cv2.HOUGH_GRADIENT_ALT, cfg.param1 or 150.0, cfg.param2 or 0.7
         if p2 >= 1:
             raise ConfigError(f"screws.param2: HOUGH_GRADIENT_ALT wants a circle perfectness below 1, found {p2}")
     else:
         method, p1, p2 = cv2.HOUGH_GRADIENT, cfg.param1 or 100.0, cfg.param2 or 30.0
-    circles = cv2.HoughCircles(grey, method, dp=cfg.dp, minDist=max(1.0, cfg.min_dist_px * s),
+    circles = cv2.HoughCircles(grey, method, dp=cfg.dp, minDist=max(1.0, float(cfg.min_dist_px)),
                                param1=p1, param2=p2, minRadius=rmin_w, maxRadius=rmax_w)
-    meta = {"work_scale": s, "roi_xyxy": [x0, y0, x1, y1], "radius_range_px": [rmin, rmax]}
+    meta = {"work_scale": s, "roi_xyxy": [x0, y0, x1, y1], "radius_range_px": [rmin_w / s, rmax_w / s]}
     if circles is None or len(circles) == 0:
         out = Candidates.empty()
         out.meta = meta

@@ -17,6 +17,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from ..config import reference_scale
 from ..errors import InputError, ModelError, ShapeError
 
 __all__ = ["WireSegmenter", "working_scale", "check_rgb"]
@@ -144,6 +145,8 @@ class WireSegmenter:
         elif prob.shape != rgb.shape[:2]:
             raise InputError(f"prob: expected shape {rgb.shape[:2]}, found {prob.shape}")
         cfg = self.config
-        return wire_segments(prob >= cfg.threshold, prob=prob, min_area_px=cfg.min_segment_px,
-                             cut_clearance_px=cfg.cut_clearance_px, part_edges=part_edges,
+        # thresholds are pixels of a reference_px image: the same framing at 4608 px keeps the same segments
+        f = reference_scale(rgb.shape[:2], cfg.reference_px)
+        return wire_segments(prob >= cfg.threshold, prob=prob, min_area_px=int(round(cfg.min_segment_px * f * f)),
+                             cut_clearance_px=cfg.cut_clearance_px * f, part_edges=part_edges,
                              max_cut_points=cfg.max_cut_points)
