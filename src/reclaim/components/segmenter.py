@@ -107,6 +107,9 @@ def load_model(path: str | Path):
     model.eval()
     import torch
 
+    from ..nn.fuse import fold_batchnorm
+
+    fold_batchnorm(model)  # batch norms folded into their convolutions: same outputs, less CPU time
     model = model.to(memory_format=torch.channels_last)  # NHWC convolutions: ~30 % less CPU time, same outputs
     return model, card
 

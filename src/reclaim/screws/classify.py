@@ -118,6 +118,9 @@ class ScrewClassifier:
         except RuntimeError as exc:
             raise ModelError(f"{path}: weights do not fit the screw classifier ({exc})") from exc
         model.eval()
+        from ..nn.fuse import fold_batchnorm
+
+        fold_batchnorm(model)  # batch norms folded into their convolutions: same outputs, less CPU time
         return cls(model=model, card=card, path=str(path), version=weights_hash(path))
 
     @property

@@ -115,6 +115,9 @@ class HeatmapProposer:
         except RuntimeError as exc:
             raise ModelError(f"{path}: weights do not fit the screw heatmap ({exc})") from exc
         model.eval()
+        from ..nn.fuse import fold_batchnorm
+
+        fold_batchnorm(model)  # batch norms folded into their convolutions: same outputs, less CPU time
         # NHWC convolutions: about half the CPU time of NCHW for this network, same outputs
         model = model.to(memory_format=torch.channels_last)
         thr = threshold if threshold is not None else float(card.get("threshold", 0.3))

@@ -86,6 +86,10 @@ class WireSegmenter:
                 raise ModelError(f"{path}: the weights do not fit {self.card.get('architecture', 'the UNet')}: "
                                  f"{str(exc).splitlines()[0]}") from exc
             self.version = weights_hash(path)
+            from ..nn.fuse import fold_batchnorm
+
+            self.model.eval()
+            fold_batchnorm(self.model)  # batch norms folded into their convolutions: same outputs, less CPU time
             # NHWC convolutions: ~20 % less CPU time for the UNet, same outputs
             self.model = self.model.to(memory_format=self._torch.channels_last)
         self.model.eval()
