@@ -234,6 +234,9 @@ class WireConfig(BlockConfig):
     threshold: float = Field(0.5, ge=0, le=1, description="wire probability threshold")
     min_segment_px: int = Field(200, ge=0, description="smallest wire segment kept (pixels; an area)")
     cut_clearance_px: float = Field(40.0, ge=0, description="cut points keep this far from ends, crossings, part edges (px)")
+    min_segment_score: float = Field(
+        0.75, ge=0, le=1, description="smallest mean wire probability of a segment kept (false segments on drives "
+        "score 0.6-0.8, wires 0.86-0.97 (10th-90th percentile); chosen on validation scenes)")
     reference_px: int | None = Field(REFERENCE_PX, gt=0, description="min_segment_px and cut_clearance_px are pixels of an image with this longest side; other sizes scale them (the area by the square; None: pixels of the image itself)")
     max_cut_points: int = Field(3, ge=0, description="most cut points suggested per wire segment")
     weights: str | None = Field(None, description="weights file; None = shipped")

@@ -115,6 +115,22 @@ def test_segments_are_components_longest_first_and_serialise():
     assert np.array_equal(back.mask, ws[0].mask)
 
 
+def test_segments_below_the_score_are_dropped_and_ids_stay_dense():
+    m = np.zeros((200, 400), bool)
+    m[20:26, 10:300] = True      # a faint segment (mean probability 0.6), the longest
+    m[120:126, 10:200] = True    # a confident one
+    prob = np.where(m, 0.95, 0.05).astype(np.float32)
+    prob[:60] = np.where(m[:60], 0.6, 0.05)
+    assert len(wire_segments(m, min_area_px=10, prob=prob)) == 2
+    ws = wire_segments(m, min_area_px=10, prob=prob, min_score=0.75)
+    assert ws.ids() == ["wire_0"] and ws[0].score == pytest.approx(0.95)
+    assert ws[0].mask[120:126, 10:200].all() and not ws[0].mask[20:26].any()
+    from reclaim.wires import WireSegmenter
+
+    kept = WireSegmenter.kept_prob(prob, ws)
+    assert np.array_equal(kept >= 0.5, ws[0].mask) and kept.max() == pytest.approx(0.95)
+
+
 def test_empty_and_bad_input():
     assert len(wire_segments(np.zeros((50, 50), bool))) == 0
     with pytest.raises(ShapeError, match="mask"):

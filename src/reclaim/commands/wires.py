@@ -61,7 +61,8 @@ def wire_json(w) -> dict:
 def segment_cmd(
     image: Annotated[Path, typer.Argument(help="RGB image (PNG, JPEG, TIFF, ...)", show_default=False)],
     as_json: Annotated[bool, typer.Option("--json", help="print a JSON array of wire segments")] = False,
-    mask_out: Annotated[Path | None, typer.Option("--mask-out", help="write the wire mask here (PNG, 0/255)")] = None,
+    mask_out: Annotated[Path | None, typer.Option(
+        "--mask-out", help="write the wire mask of the reported segments here (PNG, 0/255)")] = None,
     prob_out: Annotated[Path | None, typer.Option("--prob-out", help="write the probability map (8-bit PNG)")] = None,
     threshold: Annotated[float | None, typer.Option("--threshold", help="wire probability threshold")] = None,
     weights: Annotated[Path | None, typer.Option("--weights", help="weights file (default: shipped)")] = None,
@@ -88,14 +89,15 @@ def segment_cmd(
     prob = seg.predict_mask(rgb)
     wires = seg.segment(rgb, prob=prob)
     if mask_out is not None:
-        write_image(mask_out, prob >= cfg.threshold)
+        write_image(mask_out, seg.kept_prob(prob, wires) >= cfg.threshold)
     if prob_out is not None:
         write_image(prob_out, np.round(prob * 255).astype(np.uint8))
     if as_json:
         typer.echo(json.dumps(clean_json([wire_json(w) for w in wires]), allow_nan=False))
         return
     typer.echo(f"{len(wires)} wire segments in {image.name} (model {seg.version}, "
-               f"{float((prob >= cfg.threshold).mean()) * 100:.2f}% wire pixels)")
+               f"{float(sum(int(np.count_nonzero(w.mask)) for w in wires if w.mask is not None) / prob.size) * 100:.2f}"
+               "% wire pixels)")
     for w in wires:
         cuts = "; ".join(f"({x:.0f}, {y:.0f})" for x, y in w.cut_points_xy) or "-"
         typer.echo(f"  {w.id}: length {w.length_px:.0f} px, width {w.width_px:.1f} px, "
@@ -162,6 +164,8 @@ def evaluate_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="print the scores as JSON (with per-image rows)")] = False,
     config_file: Annotated[Path | None, typer.Option("--config", help="YAML configuration file")] = None,
     sets: Annotated[list[str] | None, typer.Option("--set", help="WireConfig override key=value")] = None,
+    raw: Annotated[bool, typer.Option(
+        "--raw", help="score the network's probability map alone, not the reported segments")] = False,
 ) -> None:
     """Score the wire segmenter: SSIM, IoU, F1 (min/mean/max) and false positives on heat pipes."""
     import json
@@ -175,14 +179,15 @@ def evaluate_cmd(
         raise InputError("reclaim wires evaluate: expected --synthetic N and/or --real DIR")
     cfg = _config(config_file, sets, weights=str(weights) if weights else None)
     seg = WireSegmenter(cfg, threads=threads)
-    report: dict = {"model": seg.version}
+    report: dict = {"model": seg.version, "scored": "network" if raw else "segments"}
     if synthetic > 0:
-        acc = evaluate_segmenter(seg, synthetic_wire_scenes(synthetic, seed=seed, size=_size(size), base=base))
+        acc = evaluate_segmenter(seg, synthetic_wire_scenes(synthetic, seed=seed, size=_size(size), base=base),
+                                 raw=raw)
         report["synthetic"] = {**acc.compute(), "rows": acc.rows}
         if not as_json:
             typer.echo(f"synthetic ({synthetic} scenes, seed {seed}, {size}):\n{acc.table()}")
     if real is not None:
-        acc = evaluate_segmenter(seg, mbest_scenes(real))
+        acc = evaluate_segmenter(seg, mbest_scenes(real), raw=raw)
         report["real"] = {**acc.compute(), "rows": acc.rows, "folder": str(real)}
         if not as_json:
             typer.echo(f"real ({real}):\n{acc.table()}")

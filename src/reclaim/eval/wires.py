@@ -184,11 +184,14 @@ def mbest_scenes(root: Any):
         yield s.name, rgb, m
 
 
-def evaluate_segmenter(segmenter: Any, scenes, *, threshold: float | None = None) -> WireScores:
-    """Score ``segmenter.predict_mask`` over ``scenes`` (tuples ``(name, rgb, wire[, distractor[, heat_pipe]])``).
+def evaluate_segmenter(segmenter: Any, scenes, *, threshold: float | None = None, raw: bool = False) -> WireScores:
+    """Score a wire segmenter over ``scenes`` (tuples ``(name, rgb, wire[, distractor[, heat_pipe]])``).
 
-    The distractor false-positive figure uses the heat-pipe mask when the scene has one (the
-    thesis' failure case), else the distractor mask.
+    By default what it reports is scored: the probability map on the pixels of the segments
+    :meth:`~reclaim.wires.WireSegmenter.segment` keeps (components under ``min_segment_px`` or
+    ``min_segment_score`` dropped), 0 elsewhere; ``raw`` scores the network's map
+    (``predict_mask``) alone. The distractor false-positive figure uses the heat-pipe mask when
+    the scene has one (the thesis' failure case), else the distractor mask.
     """
     import time
 
@@ -199,6 +202,8 @@ def evaluate_segmenter(segmenter: Any, scenes, *, threshold: float | None = None
         dis = sc[4] if len(sc) > 4 else (sc[3] if len(sc) > 3 else None)
         t0 = time.perf_counter()
         prob = segmenter.predict_mask(rgb)
+        if not raw:
+            prob = segmenter.kept_prob(prob, segmenter.segment(rgb, prob=prob))
         acc.update(prob, truth, name=name, threshold=thr, distractor=dis,
                    seconds=round(time.perf_counter() - t0, 3), size=[int(rgb.shape[1]), int(rgb.shape[0])])
     return acc

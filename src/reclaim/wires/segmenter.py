@@ -131,6 +131,19 @@ class WireSegmenter:
             prob = cv2.resize(prob, (W, H), interpolation=cv2.INTER_LINEAR)
         return np.clip(prob, 0.0, 1.0).astype(np.float32)
 
+    @staticmethod
+    def kept_prob(prob: np.ndarray, wires) -> np.ndarray:
+        """The probability map of what is reported: ``prob`` on the pixels of the kept segments, 0 elsewhere.
+
+        :meth:`segment` drops components under ``min_segment_px`` and under ``min_segment_score``;
+        this is the map whose threshold gives exactly the union of the segments' masks.
+        """
+        keep = np.zeros(np.shape(prob), bool)
+        for w in wires:
+            if w.mask is not None:
+                keep |= np.asarray(w.mask, bool)
+        return np.where(keep, prob, 0.0).astype(np.float32)
+
     # -- entities -------------------------------------------------------------------------------
     def segment(self, rgb: np.ndarray, *, part_edges: np.ndarray | None = None, prob: np.ndarray | None = None):
         """Wire segments of one image: :class:`~reclaim.scene.Entities` of :class:`~reclaim.scene.Wire`.
@@ -153,4 +166,5 @@ class WireSegmenter:
         f = reference_scale(rgb.shape[:2], cfg.reference_px)
         return wire_segments(prob >= cfg.threshold, prob=prob, min_area_px=int(round(cfg.min_segment_px * f * f)),
                              cut_clearance_px=cfg.cut_clearance_px * f, part_edges=part_edges,
+                             min_score=cfg.min_segment_score,
                              max_cut_points=cfg.max_cut_points)

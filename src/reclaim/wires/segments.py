@@ -218,7 +218,8 @@ def _cut_points(chains_xy: list[np.ndarray], avoid_xy: np.ndarray, edge_dist: np
 
 def wire_segments(mask: np.ndarray, *, prob: np.ndarray | None = None, min_area_px: int = 200,
                   cut_clearance_px: float = 40.0, part_edges: np.ndarray | None = None, max_cut_points: int = 3,
-                  smooth_window: int = 7, max_side: int | None = 2000, id_prefix: str = "wire_"):
+                  smooth_window: int = 7, max_side: int | None = 2000, id_prefix: str = "wire_",
+                  min_score: float = 0.0):
     """Wire entities from a binary wire mask; see the module docstring.
 
     Args:
@@ -234,6 +235,7 @@ def wire_segments(mask: np.ndarray, *, prob: np.ndarray | None = None, min_area_
         max_side: images larger than this (longer side, pixels) have their skeletons traced on a
             copy of each component reduced to it (coordinates are mapped back; masks stay full size).
         id_prefix: ids are ``id_prefix + index``, longest segment first.
+        min_score: components whose mean ``prob`` is under this are dropped (with ``prob``).
 
     Returns:
         :class:`~reclaim.scene.Entities` of :class:`~reclaim.scene.Wire`, longest first.
@@ -249,6 +251,7 @@ def wire_segments(mask: np.ndarray, *, prob: np.ndarray | None = None, min_area_
     H, W = m.shape
     if prob is not None and np.shape(prob) != (H, W):
         raise ShapeError("prob", f"an (H, W) map like the mask {(H, W)}", np.shape(prob))
+    prob = None if prob is None else np.asarray(prob, np.float32)
     if part_edges is not None and np.shape(part_edges) != (H, W):
         raise ShapeError("part_edges", f"an (H, W) bool map like the mask {(H, W)}", np.shape(part_edges))
     edge_dist = None
@@ -263,6 +266,9 @@ def wire_segments(mask: np.ndarray, *, prob: np.ndarray | None = None, min_area_
             continue
         x0, y0, x1, y1 = max(0, x - 1), max(0, y - 1), min(W, x + w + 1), min(H, y + h + 1)
         comp = lab[y0:y1, x0:x1] == i
+        score = float(prob[y0:y1, x0:x1][comp].mean()) if prob is not None else 1.0
+        if score < min_score:
+            continue
         # the geometry of very large images is traced on a reduced copy of the component
         f = 1.0 if max_side is None or max(H, W) <= max_side else max_side / max(H, W)
         g_comp = comp if f == 1.0 else cv2.resize(comp.astype(np.uint8), (max(1, round(comp.shape[1] * f)),
@@ -293,7 +299,6 @@ def wire_segments(mask: np.ndarray, *, prob: np.ndarray | None = None, min_area_
         cuts = _cut_points(chains_xy, avoid, edge_dist, cut_clearance_px, max_cut_points, (H, W))
         full = np.zeros((H, W), bool)
         full[y0:y1, x0:x1] = comp
-        score = float(np.asarray(prob, np.float32)[full].mean()) if prob is not None else 1.0
         found.append((length, full, tuple(chains_xy), width, ends_xy, cuts, score))
     found.sort(key=lambda t: -t[0])
     wires = [Wire(id=f"{id_prefix}{k}", label="wire", score=min(1.0, max(0.0, sc)), mask=full, polylines=pl,
