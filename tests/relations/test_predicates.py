@@ -155,6 +155,42 @@ def test_gap_between_takes_a_part_along_a_short_stretch_of_a_long_gap(x_end):
     assert not [p for p in strict if p.name == "gap_between"]
 
 
+def test_nearby_gap_pieces_are_named_as_one_cavity():
+    """A slot beside the platter found in two pieces 12 px apart (the cloud missed a neck between them):
+    the lower piece has the magnet on its other side, but both are pieces of the cavity between the bay
+    and the platter. A third gap far away keeps its own neighbours; with gap_group_px 0 each piece is
+    named on its own."""
+    h, w = 600, 800
+    platter = np.zeros((h, w), bool)
+    platter[:, 320:] = True
+    magnet = np.zeros((h, w), bool)
+    magnet[400:, 150:300] = True
+    magnet[562:, 150:320] = True    # also below the lower piece
+    bay = ~platter & ~magnet
+    comps = [Component.from_mask(bay, id="bay_0", label="bay"),
+             Component.from_mask(platter, id="platter_0", label="platter"),
+             Component.from_mask(magnet, id="magnet_0", label="magnet")]
+
+    def box(x0, y0, x1, y1):
+        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+
+    gaps = [Gap(id="gap_0"), Gap(id="gap_1"), Gap(id="gap_2")]
+    ctx = PredicateContext(gap_outlines_px={"gap_0": box(300, 40, 318, 380), "gap_1": box(300, 392, 318, 560),
+                                            "gap_2": box(130, 420, 148, 560)})   # far: bay and magnet
+    scene = Scene(components=comps, gaps=gaps, image_size=(h, w))
+
+    def named(cfg=None):
+        return {p.args[0]: frozenset(p.args[1:]) for p in derive(scene, config=cfg, context=ctx).predicates
+                if p.name == "gap_between"}
+
+    got = named()
+    assert got["gap_0"] == got["gap_1"] == {"bay_0", "platter_0"}
+    assert got["gap_2"] == {"bay_0", "magnet_0"}
+    alone = named(RelationsConfig(gap_group_px=0))
+    assert alone["gap_1"] == {"bay_0", "magnet_0"} and alone["gap_0"] == {"bay_0", "platter_0"}
+    assert alone["gap_2"] == {"bay_0", "magnet_0"}
+
+
 def _upscaled(scene, outlines, k):
     """The same scene photographed at k times the resolution."""
     h, w = scene.image_size

@@ -365,11 +365,15 @@ def truth_predicates(truth: Scene, *, outlines: Mapping[str, np.ndarray] | None 
     Args:
         truth: the true scene; its own ``screw_fastens`` predicates (when it has any) are kept.
         outlines: gap id -> opening outline in pixels (see :func:`gap_outlines_px`).
-        config: :class:`~reclaim.config.RelationsConfig` (defaults if None).
+        config: :class:`~reclaim.config.RelationsConfig` (defaults if None); its ``gap_group_px`` is
+            not used (the truth's cavities are whole).
         names: the predicates wanted.
     """
+    from ..config import RelationsConfig
     from ..relations import PredicateContext, derive_predicates
 
+    # the truth's cavities are whole: no grouping of nearby openings into one cavity
+    config = (config if config is not None else RelationsConfig()).model_copy(update={"gap_group_px": 0.0})
     built = [p for p in truth.predicates if p.name == "screw_fastens" and p.value]
     plain = truth.replace(predicates=(), affordances=())
     derived = derive_predicates(plain, config=config, context=PredicateContext(gap_outlines_px=dict(outlines or {})))

@@ -20,7 +20,8 @@ Vocabulary (arguments are entity ids):
     the wire's two end points lie on two different parts (grown by ``next_to_px``).
 ``gap_between(gap, part_a, part_b)``
     the two parts that cover the largest shares (>= ``gap_between_share``, 12 %, each) of a band
-    of ``gap_between_px`` around the gap's opening outline in the image.
+    of ``gap_between_px`` around the gap's opening outline in the image; gaps whose openings come
+    closer than ``gap_group_px`` are pieces of one cavity and share the band of all their outlines.
 ``next_to(a, b)``
     the masks come closer than ``next_to_px`` and neither contains the other (symmetric).
 ``contains(a, b)``
@@ -341,17 +342,49 @@ def _wires(wires: list[Wire], masks: _Masks, cfg: RelationsConfig) -> list[Predi
     return out
 
 
+def _gap_groups(fills: list[np.ndarray], reach: float) -> list[int]:
+    """Group index per opening: openings closer than ``reach`` (working px) share a group, transitively."""
+    parent = list(range(len(fills)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    if reach > 0:
+        for i, fi in enumerate(fills):
+            if not fi.any():
+                continue
+            dist = cv2.distanceTransform((~fi).astype(np.uint8), cv2.DIST_L2, 3)
+            for j in range(i + 1, len(fills)):
+                if fills[j].any() and float(dist[fills[j]].min()) <= reach:
+                    parent[root(i)] = root(j)
+    return [root(i) for i in range(len(fills))]
+
+
 def _gaps(gaps: list[Gap], masks: _Masks, cfg: RelationsConfig, outlines: dict[str, np.ndarray]) -> list[Predicate]:
     out = []
     band = max(cfg.gap_between_px * masks.px, 1.0)
+    items = []
     for g in gaps:
         poly = outlines.get(g.id)
         if poly is None or len(poly) < 3:
             continue
         ring = np.zeros(masks.shape, np.uint8)
+        fill = np.zeros(masks.shape, np.uint8)
         pts = np.round(np.asarray(poly, np.float64) * masks.scale * 4).astype(np.int32)
         cv2.polylines(ring, [pts], True, 1, thickness=max(1, int(round(2 * band))), shift=2)
-        region = ring > 0
+        cv2.fillPoly(fill, [pts], 1, shift=2)
+        items.append((g, ring > 0, fill > 0))
+    # pieces of one cavity (openings closer than gap_group_px: a slit or neck the cloud does not
+    # resolve) are named by the parts around all of them, as the cavity is
+    groups = _gap_groups([f for _, _, f in items], cfg.gap_group_px * masks.px)
+    for (g, _, _), k in zip(items, groups, strict=True):
+        region = np.zeros(masks.shape, bool)
+        for (_, ring, _), gk in zip(items, groups, strict=True):
+            if gk == k:
+                region |= ring
         total = region.sum()
         if total == 0:
             continue
@@ -360,7 +393,8 @@ def _gaps(gaps: list[Gap], masks: _Masks, cfg: RelationsConfig, outlines: dict[s
         if len(order) == 2:
             a, b = order
             out.append(Predicate(name="gap_between", args=(g.id, masks.comps[a].id, masks.comps[b].id),
-                                 params={"shares": [round(float(shares[a]), 3), round(float(shares[b]), 3)]}))
+                                 params={"shares": [round(float(shares[a]), 3), round(float(shares[b]), 3)],
+                                         "pieces": int(sum(1 for gk in groups if gk == k))}))
     return out
 
 
