@@ -79,10 +79,31 @@ def test_added_and_world_margin():
     prev = base.replace(screws=[s.replace(world_xyz=(0.01 * i, 0, 0)) for i, s in enumerate(base.screws)])
     cur = prev.replace(screws=[*(s.replace(id=f"d{i}", world_xyz=s.world_xyz + [0, 0.003, 0]) for i, s in enumerate(prev.screws)),
                                prev.screws[0].replace(id="new", center_xy=(5, 5), world_xyz=(0.5, 0.5, 0))])
-    out = compare_scenes(prev, cur, config=BookkeepingConfig(move_margin_m=0.005))
+    out = compare_scenes(prev, cur, config=BookkeepingConfig(move_margin_m=0.005, screw_needs_reveal=False))
     assert kinds(out) == [("added", "screw_4")]
     out = compare_scenes(prev, cur, config=BookkeepingConfig(move_margin_m=0.002))
     assert sorted(c.change for c in out.changes).count("moved") == len(prev.screws)
+
+
+def test_a_screw_is_added_only_where_a_part_that_covered_it_went():
+    """Screws do not appear on their own: one found where the previous look saw the place and no part
+    changed was missed there (a detection that comes and goes), not added; one under a part that was
+    taken away is added."""
+    base, _, _ = drive_scene(3)
+    base = base.replace(wires=[], gaps=[])
+    h, w = base.components[0].mask.shape
+    cover = np.zeros((h, w), bool)
+    cover[0:40, 0:40] = True
+    lid = Component.from_mask(cover, id="cover_0", label="top_dumper")
+    found = base.screws[0].replace(id="new", center_xy=(20.0, 20.0))
+    # in view before, nothing changed: the look before missed it
+    out = compare_scenes(base, base.replace(screws=[*base.screws, found]))
+    assert kinds(out) == [("unchanged", "")]
+    assert len(out.screws) == len(base.screws) + 1          # it is in the scene all the same, with an id
+    # under a part that is gone now: revealed, added
+    prev = base.replace(components=[*base.components, lid])
+    out = compare_scenes(prev, base.replace(screws=[*base.screws, found]))
+    assert sorted(kinds(out)) == [("added", out.screws[-1].id), ("removed", "cover_0")]
 
 
 def test_predicates_follow_the_stable_ids():

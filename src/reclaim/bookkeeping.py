@@ -9,7 +9,9 @@ across frames), and the report gets its ``changes``:
 
 * ``added`` / ``removed``: an entity without a partner in the other look (gaps under
   ``gap_change_min_cm3`` excepted: a cavity near the detector's volume cut-off comes and goes
-  between two looks at an unchanged device);
+  between two looks at an unchanged device; with ``screw_needs_reveal``, a new screw is added only
+  where a part of the previous look that covered it was removed or moved: screws do not appear
+  on their own, so one found in view of the previous look was missed there);
 * ``moved``: a matched entity whose centre moved more than ``move_margin_m`` (world frame, when
   both looks have world coordinates) or ``move_margin_px`` (image);
 * ``unchanged``: nothing was added, removed or moved;
@@ -258,6 +260,21 @@ def _faint(e: Entity, cfg: BookkeepingConfig) -> bool:
     return e.kind == "gap" and float(getattr(e, "volume_cm3", 0.0) or 0.0) < cfg.gap_change_min_cm3
 
 
+def _revealed(screw: Entity, gone: list[np.ndarray]) -> bool:
+    """Whether a part of the previous look that was removed or moved since lay over the screw's head."""
+    c = _center_px(screw)
+    if c is None:
+        return True  # nothing to check against: keep the change
+    r = max(1, int(round(float(getattr(screw, "radius_px", None) or 1.0))))
+    x, y = int(round(float(c[0]))), int(round(float(c[1])))
+    for m in gone:
+        h, w = m.shape
+        x0, x1, y0, y1 = max(0, x - r), min(w, x + r + 1), max(0, y - r), min(h, y + r + 1)
+        if x0 < x1 and y0 < y1 and m[y0:y1, x0:x1].any():
+            return True
+    return False
+
+
 def _fresh_id(label: str, kind: str, used: set[str], counters: dict[str, int]) -> str:
     base = (label or kind).replace(" ", "_")
     k = counters.get(base, 0)
@@ -298,6 +315,7 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
         scales = [v for v in (_m_per_px(prev), _m_per_px(cur)) if v is not None]
         scale = float(np.mean(scales)) if scales else None
     part_shift: dict[str, np.ndarray] = {}  # prev component id -> its image shift, when it moved
+    gone: list[np.ndarray] = []  # masks (previous look) of the parts removed or moved since
     for name in _LISTS:
         cur_list = getattr(cur, name)
         prev_list = getattr(prev, name) if prev is not None else Entities()
@@ -321,6 +339,10 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
                     if moved:
                         part_shift[prev_list[i].id] = sh
         partner = {j: (i, meas) for i, j, meas in pairs}
+        if name == "components" and prev is not None:
+            matched = {i for i, _, _ in pairs}
+            gone = [pe.mask for i, pe in enumerate(prev_list) if getattr(pe, "mask", None) is not None
+                    and (i not in matched or pe.id in part_shift)]
         out = []
         for j, e in enumerate(cur_list):
             if j in partner:
@@ -348,7 +370,9 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
                 keep_own = prev is None and e.id and e.id not in idmap.values()
                 new_id = e.id if keep_own else _fresh_id(e.label, e.kind, used, counters)
                 used.add(new_id)
-                if prev is not None and not _faint(e, cfg):
+                if prev is not None and not _faint(e, cfg) and not (
+                        name == "screws" and cfg.screw_needs_reveal and len(prev.components)
+                        and not _revealed(e, gone)):
                     changes.append(Change(id="", change="added", entity=new_id, label=e.label))
             if e.id:
                 idmap[e.id] = new_id

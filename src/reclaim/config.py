@@ -349,6 +349,10 @@ class BookkeepingConfig(BlockConfig):
     same_overlap: float = Field(0.5, ge=0, le=1, description="two gaps whose openings, or two wires whose masks, overlap this much (share of the smaller) are the same one, not moved")
     gap_change_min_cm3: float = Field(5.0, ge=0, description="gaps smaller than this are not reported added or removed (a cavity near the detector's 2 cm3 cut-off comes and goes between looks)")
     stay_share: float = Field(0.9, ge=0, le=1, description="a part has not moved when this share of its view, both ways, is where it was or under a part above it")
+    screw_needs_reveal: bool = Field(
+        True, description="a screw is 'added' only where a part of the previous look that covered it was removed "
+        "or moved (a screw found at a place that was in view and where no part changed is one the previous look "
+        "missed: it gets an id but is not a change)")
     screw_match_radii: float = Field(2.0, gt=0, description="screws further apart than this many head radii are two screws (after the shift of the part they fasten)")
 
 
