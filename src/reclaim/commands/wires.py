@@ -88,16 +88,16 @@ def segment_cmd(
     seg = WireSegmenter(cfg, threads=threads)
     prob = seg.predict_mask(rgb)
     wires = seg.segment(rgb, prob=prob)
+    kept = seg.kept_prob(prob, wires) >= cfg.threshold  # the reported segments' pixels
     if mask_out is not None:
-        write_image(mask_out, seg.kept_prob(prob, wires) >= cfg.threshold)
+        write_image(mask_out, kept)
     if prob_out is not None:
         write_image(prob_out, np.round(prob * 255).astype(np.uint8))
     if as_json:
         typer.echo(json.dumps(clean_json([wire_json(w) for w in wires]), allow_nan=False))
         return
     typer.echo(f"{len(wires)} wire segments in {image.name} (model {seg.version}, "
-               f"{float(sum(int(np.count_nonzero(w.mask)) for w in wires if w.mask is not None) / prob.size) * 100:.2f}"
-               "% wire pixels)")
+               f"{float(kept.mean()) * 100:.2f}% wire pixels)")
     for w in wires:
         cuts = "; ".join(f"({x:.0f}, {y:.0f})" for x, y in w.cut_points_xy) or "-"
         typer.echo(f"  {w.id}: length {w.length_px:.0f} px, width {w.width_px:.1f} px, "

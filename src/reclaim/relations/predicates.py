@@ -342,29 +342,23 @@ def _wires(wires: list[Wire], masks: _Masks, cfg: RelationsConfig) -> list[Predi
     return out
 
 
-def _gap_groups(fills: list[np.ndarray], reach: float) -> list[int]:
-    """Group index per opening: openings closer than ``reach`` (working px) share a group, transitively."""
-    parent = list(range(len(fills)))
+def _gap_groups(fills: list[np.ndarray], reach: float) -> np.ndarray:
+    """Group label per opening: openings closer than ``reach`` (working px) share one, transitively."""
+    from scipy.sparse.csgraph import connected_components
 
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
+    n = len(fills)
+    near = np.eye(n, dtype=bool)
     if reach > 0:
         for i, fi in enumerate(fills):
             if not fi.any():
                 continue
             dist = cv2.distanceTransform((~fi).astype(np.uint8), cv2.DIST_L2, 3)
-            for j in range(i + 1, len(fills)):
-                if fills[j].any() and float(dist[fills[j]].min()) <= reach:
-                    parent[root(i)] = root(j)
-    return [root(i) for i in range(len(fills))]
+            for j in range(i + 1, n):
+                near[i, j] = fills[j].any() and float(dist[fills[j]].min()) <= reach
+    return connected_components(near, directed=False)[1]
 
 
 def _gaps(gaps: list[Gap], masks: _Masks, cfg: RelationsConfig, outlines: dict[str, np.ndarray]) -> list[Predicate]:
-    out = []
     band = max(cfg.gap_between_px * masks.px, 1.0)
     items = []
     for g in gaps:
@@ -379,22 +373,23 @@ def _gaps(gaps: list[Gap], masks: _Masks, cfg: RelationsConfig, outlines: dict[s
         items.append((g, ring > 0, fill > 0))
     # pieces of one cavity (openings closer than gap_group_px: a slit or neck the cloud does not
     # resolve) are named by the parts around all of them, as the cavity is
+    if not items:
+        return []
     groups = _gap_groups([f for _, _, f in items], cfg.gap_group_px * masks.px)
-    for (g, _, _), k in zip(items, groups, strict=True):
-        region = np.zeros(masks.shape, bool)
-        for (_, ring, _), gk in zip(items, groups, strict=True):
-            if gk == k:
-                region |= ring
+    named: dict[int, tuple[int, int, np.ndarray] | None] = {}
+    for k in set(groups.tolist()):
+        region = np.logical_or.reduce([ring for (_, ring, _), gk in zip(items, groups, strict=True) if gk == k])
         total = region.sum()
-        if total == 0:
-            continue
-        shares = np.array([(m & region).sum() / total for m in masks.masks])
+        shares = np.array([(m & region).sum() / total for m in masks.masks]) if total else np.zeros(0)
         order = [i for i in np.argsort(-shares) if shares[i] >= cfg.gap_between_share][:2]
-        if len(order) == 2:
-            a, b = order
+        named[k] = (order[0], order[1], shares) if len(order) == 2 else None
+    out = []
+    for (g, _, _), k in zip(items, groups, strict=True):
+        if named[k] is not None:
+            a, b, shares = named[k]
             out.append(Predicate(name="gap_between", args=(g.id, masks.comps[a].id, masks.comps[b].id),
                                  params={"shares": [round(float(shares[a]), 3), round(float(shares[b]), 3)],
-                                         "pieces": int(sum(1 for gk in groups if gk == k))}))
+                                         "pieces": int(np.count_nonzero(groups == k))}))
     return out
 
 
