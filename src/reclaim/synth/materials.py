@@ -466,6 +466,10 @@ def _up(a: np.ndarray, w: int, h: int) -> np.ndarray:
     return cv2.resize(a, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
+_ROUND_MM = 3.0  # edge rounding: height differences (mm) well above this are steps between surfaces
+_VIEW_TAN = 0.45  # tan of half the camera's horizontal field of view (~48 degrees across)
+
+
 def _light_rows(rs: slice, gx: np.ndarray, gy: np.ndarray, gl: np.ndarray, mr: np.ndarray, shadow_l: np.ndarray,
                 fall: np.ndarray, ao: np.ndarray, mult: np.ndarray, add: np.ndarray, l_dir: tuple[float, float, float],
                 key: np.ndarray, amb: np.ndarray, env: np.ndarray, box: tuple[int, int, int, int] | None,
@@ -475,9 +479,16 @@ def _light_rows(rs: slice, gx: np.ndarray, gy: np.ndarray, gl: np.ndarray, mr: n
     nx, ny, nz = -gx * inv, -gy * inv, inv  # (image x, image y, up)
     lx, ly, lz = l_dir
     ndl = np.maximum(nx * lx + ny * ly + nz * lz, 0.0)
-    hx, hy, hz = lx, ly, lz + 1.0
-    hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-    ndh = np.maximum((nx * hx + ny * hy + nz * hz) * (1.0 / hn), 0.0)
+    # the half vector between the light and the direction to the camera above the image centre:
+    # the view tilts towards the edges, so a flat glossy part shows its highlight where the lamp's
+    # reflection is, not over its whole face
+    vx = ((0.5 - (np.arange(w, dtype=np.float32) + 0.5) / w) * np.float32(2 * _VIEW_TAN))[None, :]
+    vy = ((0.5 - (np.arange(rs.start, rs.stop, dtype=np.float32) + 0.5) / h)
+          * np.float32(2 * _VIEW_TAN * h / w))[:, None]
+    hx, hy = lx + vx, ly + vy
+    hz = lz + 1.0  # (vx, vy, 1) is not normalised: the tilt is small, its length is nearly 1
+    ndh = (nx * hx + ny * hy + nz * np.float32(hz)) / np.sqrt(hx * hx + hy * hy + np.float32(hz * hz))
+    np.maximum(ndh, 0.0, out=ndh)
     shadow = shadow_l * fall
     sky = ao * (0.6 + 0.4 * nz)
     dw = ndl * shadow
@@ -490,14 +501,18 @@ def _light_rows(rs: slice, gx: np.ndarray, gy: np.ndarray, gl: np.ndarray, mr: n
     spec = gl * (0.25 * d8 + 1.2 * d64) * shadow
     # per colour plane, then merged: a (h, w, 1) * (3,) broadcast is several times slower
     cv2.merge([sky * amb[c] + dw * key[c] for c in range(3)], dst=mult)
+    y0 = y1 = x0 = x1 = 0
+    if box is not None:
+        y0, y1 = max(box[0], rs.start), min(box[1], rs.stop)
+        x0, x1 = box[2], box[3]
+        if y1 > y0:
+            # a mirror shows the room (the lamps are in ``env``), not the key light's broad lobe: with
+            # the camera straight above, that lobe lit a whole flat platter white under a high light
+            spec[y0 - rs.start: y1 - rs.start, x0:x1] *= 1.0 - mr[y0:y1, x0:x1]
     _tint(spec, key, dst=add)
     # room reflection: out = (1 - m) * albedo * lum + m * refl * (0.55 + 0.45 albedo) * s + spec
-    if box is None:
+    if box is None or y1 <= y0:
         return
-    y0, y1 = max(box[0], rs.start), min(box[1], rs.stop)
-    if y1 <= y0:
-        return
-    x0, x1 = box[2], box[3]
     eh, ew = env.shape[:2]
     b0, b1 = y0 - rs.start, y1 - rs.start  # the box's rows in this band
     yy = (np.arange(y0, y1, dtype=np.float32)[:, None] + 0.5) / h
@@ -553,7 +568,12 @@ def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.
         hgt, alb, gl, mr, ppm = height, albedo, gloss, mirror, px_per_mm
     h, w = hgt.shape
     hmm = hgt * np.float32(1000.0 * ppm)  # height in pixel units
-    hs = cv2.GaussianBlur(hmm, (0, 0), max(0.5, bevel_mm * ppm))
+    # edges are rounded by smoothing each surface with its own level only (a bilateral filter):
+    # a Gaussian over a tall step slopes across +-2.5 sigma whatever the step's height, which
+    # drew a dark band along every part's edge; this way a part's top stays flat up to its rim
+    # and the wall below it (unseen from above) is a one-pixel step
+    sig = max(0.5, bevel_mm * ppm)
+    hs = cv2.bilateralFilter(hmm, 2 * int(math.ceil(3 * sig)) + 1, float(_ROUND_MM * ppm), sig)
     gx = cv2.Sobel(hs, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
     gy = cv2.Sobel(hs, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
     np.clip(gx, -1.3, 1.3, out=gx)
@@ -575,7 +595,12 @@ def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.
         np.maximum(occ, sh - hl - t * tan_e, out=occ)
     soft = max(0.5, light.shadow_softness_mm * ppm / f)
     shadow = 1.0 - light.shadow_strength * np.clip(occ / (0.6 * soft + 1.0), 0, 1)
+    hard = shadow
     shadow = cv2.GaussianBlur(shadow, (0, 0), soft)
+    # the penumbra lies on the floor: the blur must not darken the top of the part that casts it
+    # (a dark band along the edge facing its shadow)
+    top = hl > cv2.GaussianBlur(hl, (0, 0), soft) + np.float32(0.5)
+    shadow = np.where(top, np.maximum(shadow, hard), shadow)
     ao_sig = max(1.0, 3.0 * ppm / f)
     ao = cv2.GaussianBlur(hl, (0, 0), ao_sig) - hl
     ao = 1.0 - 0.5 * np.clip(ao / (3.0 * ppm / f), 0, 1)
@@ -627,6 +652,7 @@ def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.
 _NOISE_TILE = 512
 _LUT_N = 4096
 _LUT_MAX = 1.6
+_AE_LIMIT = 1.1  # radiance the automatic exposure keeps the 98th percentile under (245 on the tone curve)
 
 
 def _tone_lut() -> np.ndarray:
@@ -666,6 +692,14 @@ def camera_effects(rng: np.random.Generator, radiance: np.ndarray, *, light: Lig
     vig = (1.0 - vignette * r2 ** 1.2).astype(np.float32)[..., None] * gain * np.float32(_LUT_N / _LUT_MAX)
     vig = cv2.resize(vig, (W, H), interpolation=cv2.INTER_LINEAR)
     np.multiply(radiance, vig, out=radiance)
+    # automatic exposure protects the highlights: where more than 2 % of the picture would
+    # reach the top of the tone curve, the gain comes down until 2 % does (a bright lamp over
+    # bright metal read as a line drawing, with up to 40 % of the pixels at 255)
+    sample = radiance[::8, ::8].max(axis=2)
+    q = float(np.percentile(sample, 98.0))
+    limit = _AE_LIMIT * (_LUT_N - 1) / _LUT_MAX
+    if q > limit:
+        radiance *= np.float32(limit / q)
     np.clip(radiance, 0, _LUT_N - 1, out=radiance)
     img = np.take(_TONE_LUT, radiance.astype(np.uint16))  # soft shoulder: highlights roll off
     if noise > 0:
