@@ -181,6 +181,15 @@ class ScrewConfig(BlockConfig):
     type_views_below: float = Field(
         0.9, ge=0, le=1, description="type_views are read for the heads whose single-crop type confidence is "
         "under this (1 = every head)")
+    type_consensus_below: float = Field(
+        0.8, ge=0, le=1, description="a head read with a confidence under this takes the type that the confident "
+        "heads (at least this confident) of its size share, where its own probability for that type is at least "
+        "type_consensus_share: the screws of one joint are one type (0 = off)")
+    type_consensus_size: float = Field(
+        0.15, ge=0, description="type consensus: heads whose radii (mm) differ by at most this share are of one size")
+    type_consensus_share: float = Field(
+        0.2, ge=0, le=1, description="type consensus: the uncertain head's own probability for the shared type must "
+        "be at least this")
     type_classifier: bool = Field(
         True, description="with a known image scale, name the head type with the fixed-scale type classifier "
         "(crops of the same size in mm around each accepted screw's refined centre); off, or without a scale, "

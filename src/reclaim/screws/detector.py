@@ -294,6 +294,9 @@ class ScrewDetector:
             types[acc] = base
         sel = acc
         keep = sel[nms_circles(xy[sel], rr[sel], score[sel])] if len(sel) else sel
+        if self.cfg.type_consensus_below > 0 and mm_per_px and len(keep) > 2:
+            types[keep] = type_consensus(types[keep], rr[keep] * scale[keep], below=self.cfg.type_consensus_below,
+                                         size=self.cfg.type_consensus_size, share=self.cfg.type_consensus_share)
         if keep_all:
             rest = np.flatnonzero(~is_screw)
             keep = np.concatenate([keep, rest[np.argsort(-score[rest], kind="stable")]])
@@ -340,3 +343,45 @@ class ScrewDetector:
         head = head_scale_fn(obs, cloud_obs=cloud_obs, head_height_mm=self.cfg.head_height_mm)
         return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs), head_scale=head, track=track)
 
+
+
+def type_consensus(probs: np.ndarray, radius_mm: np.ndarray, *, below: float, size: float = 0.15,
+                   share: float = 0.2, min_heads: int = 2) -> np.ndarray:
+    """Head types of one look made consistent: the screws of one joint are one type.
+
+    A head read with a confidence under ``below`` takes the type ``t`` that the confident heads
+    (confidence >= ``below``) of its size share (radii within ``size``, at least ``min_heads`` of
+    them and two thirds agreeing), where its own probability for ``t`` is at least ``share``: the
+    lid's T8 read T9 at 0.56 among seven lid screws read T8 at 0.76-0.99 becomes T8. A head that
+    is clearly of another type (its own probability for ``t`` under ``share``) keeps its type.
+
+    Args:
+        probs: (N, 12) head-type probabilities of the accepted screws of one image.
+        radius_mm: (N,) their radii in mm.
+        below: heads under this confidence may follow; heads at or above it vote.
+        size: heads whose radii differ by at most this share are of one size.
+        share: the least own probability for the shared type that lets a head follow.
+        min_heads: the fewest confident heads of its size a head follows.
+
+    Returns:
+        (N, 12) probabilities; in a changed head's row ``t`` and its old type swap places, so its
+        reported confidence stays its own, low, top probability.
+    """
+    p = np.array(probs, dtype=np.float64, copy=True)
+    n = len(p)
+    if n < min_heads + 1:
+        return p.astype(probs.dtype, copy=False)
+    conf, k = p.max(axis=1), p.argmax(axis=1)
+    lr = np.log(np.maximum(np.asarray(radius_mm, np.float64), 1e-6))
+    sure = conf >= below
+    for u in np.flatnonzero(~sure):
+        near = sure & (np.abs(lr - lr[u]) <= np.log1p(size))
+        near[u] = False
+        if near.sum() < min_heads:
+            continue
+        votes = np.bincount(k[near], minlength=p.shape[1])
+        t = int(votes.argmax())
+        if t == k[u] or votes[t] * 3 < 2 * near.sum() or p[u, t] < share:
+            continue
+        p[u, t], p[u, k[u]] = p[u, k[u]], p[u, t]  # t on top, with the head's own (low) confidence
+    return p.astype(probs.dtype, copy=False)
