@@ -36,6 +36,22 @@ def test_shipped_model_on_fresh_drives(detector):
     assert r["mean_iou_detections"] > 0.80
 
 
+@pytest.mark.slow
+def test_shipped_models_meet_the_synthetic_targets_on_forty_fresh_drives(detector):
+    """The issue's targets, on drives rendered with a seed drawn at run time: detection AP50 >= 0.95,
+    head types >= 0.97 on the detected screws, and the fused candidates above Hough's recall.
+    Measured on three sets of 20 (session 12): AP50 0.987-0.997, types 0.986-1.000 (pooled 0.991)."""
+    from reclaim.config import ScrewConfig
+
+    seeds = _fresh_seeds(40)
+    r = evaluate_synthetic(detector, seeds)
+    assert r["screws"] > 80
+    assert r["ap50"] >= 0.95
+    assert r["type_accuracy"] >= 0.97
+    hough = ScrewDetector(ScrewConfig(candidates="hough"), heatmap=detector.heatmap)
+    assert r["candidate_recall"] > evaluate_synthetic(hough, seeds)["candidate_recall"]
+
+
 def test_cli_json_fields(tmp_path, capsys, detector):
     """`reclaim screws IMAGE --json` on two fresh screw boards (one board varies too much: 16 of 18
     found once): the fields, and the true screws found with the right kind of bit."""
