@@ -29,9 +29,9 @@ def _time(det, rgb, mpp, n=5):
     ts, parts = [], []
     for _ in range(n):
         t = time.perf_counter()
-        det.detect(rgb, mm_per_px=mpp)
+        found = det.detect(rgb, mm_per_px=mpp)
         ts.append(time.perf_counter() - t)
-        parts.append(dict(det.timings))
+        parts.append(dict(det.timings, n_found=sum(s.label == "screw" for s in found)))
     return statistics.median(ts), parts[-1]
 
 
@@ -41,7 +41,9 @@ def main() -> None:
     det = ScrewDetector()
     out = {"bench": "screws", "torch_threads": torch.get_num_threads()}
     for W, H, key in ((1382, 986, "1382"), (4608, 3288, "4608")):
-        obs, truth = render_scene(np.random.default_rng(424242), size=(W, H), cloud=False)
+        # an open drive (clamp, magnet, arm and bracket screws, empty holes and other artefacts):
+        # seed 424242's random stage was an empty bay with no screw, 2 candidates
+        obs, truth = render_scene(np.random.default_rng(424242), size=(W, H), stage="lid_off", cloud=False)
         mpp = float(truth.metadata["mm_per_px_table"])
         t, parts = _time(det, obs.rgb, mpp)
         out[f"time_{key}_s"] = round(t, 3)
@@ -49,6 +51,8 @@ def main() -> None:
             out["candidates_s"] = round(parts["candidates"], 3)
             out["classify_s"] = round(parts["classify"], 3)
             out["n_candidates"] = int(parts["n_candidates"])
+            out["n_screws_true"] = int(sum(sc.label == "screw" for sc in truth.screws))
+            out["n_screws_found"] = int(parts["n_found"])
     out["peak_rss_mb"] = round(peak_rss_mb(), 1)
     print(json.dumps(out))
 
