@@ -549,7 +549,8 @@ def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.
         light: the room light.
         env: (h, w, 3) room radiance from :func:`room_environment`.
         px_per_mm: image scale.
-        bevel_mm: edges are rounded over this width (normals come from a blurred height map).
+        bevel_mm: edges are rounded over this width (normals come from the height map smoothed by a
+            bilateral filter of this sigma: surfaces ``_ROUND_MM`` apart and more do not mix).
         max_px_per_mm: resolution of the lighting computation.
 
     Returns:
