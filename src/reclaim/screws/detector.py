@@ -294,7 +294,7 @@ class ScrewDetector:
             types[acc] = base
         sel = acc
         keep = sel[nms_circles(xy[sel], rr[sel], score[sel])] if len(sel) else sel
-        if self.cfg.type_consensus_below > 0 and mm_per_px and len(keep) > 2:
+        if self.cfg.type_consensus_below > 0 and mm_per_px:  # (type_consensus needs three heads itself)
             types[keep] = type_consensus(types[keep], rr[keep] * scale[keep], below=self.cfg.type_consensus_below,
                                          size=self.cfg.type_consensus_size, share=self.cfg.type_consensus_share)
         if keep_all:
