@@ -87,3 +87,18 @@ def test_weights_round_trip_fp16_and_card(tmp_path):
         load_weights(tmp_path / "bad.safetensors")
     with pytest.raises(ModelError, match="not found"):
         load_weights(tmp_path / "missing.safetensors")
+
+
+def test_every_shipped_card_names_its_own_weights():
+    """Each model card in src/reclaim/weights/ names its file and that file's hash (a card copied from
+    an earlier model must not describe the new one)."""
+    from reclaim.nn.weights import shipped, weights_hash
+
+    folder = shipped("screws").parent
+    cards = sorted(folder.glob("*.json"))
+    assert len(cards) >= 5
+    for card in cards:
+        c = json.loads(card.read_text())
+        w = folder / c["file"]
+        assert w == card.with_suffix(".safetensors") and w.exists(), card.name
+        assert c["sha256_12"] == weights_hash(w), card.name

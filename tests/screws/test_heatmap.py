@@ -95,3 +95,22 @@ def test_region_of_interest_gives_the_same_peaks_in_photo_pixels():
     d = np.linalg.norm(a[:, None] - part.center_xy[None], axis=2).min(axis=1)
     cell = STRIDE / full.meta["work_scale"]  # one heatmap cell in photo pixels: the crop resamples the grid
     assert np.all(d < cell), (seed, d, cell)
+
+
+@pytest.mark.slow
+def test_the_proposer_works_at_the_scale_its_card_names(tmp_path):
+    """A heatmap trained at 0.3 mm per pixel records it in its card and looks at a photo of known scale at
+    that scale (the map's cells are 4 working pixels), and at the no-scale width without one."""
+    pytest.importorskip("torch")
+    from reclaim.screws.heatmap import STRIDE, WORK_WIDTH, HeatmapProposer
+    from reclaim.screws.heatmap_train import render_heatmap_scenes, train_heatmap
+
+    scenes = render_heatmap_scenes([5], family="board", mm_per_px=0.3)
+    train_heatmap(scenes, out=tmp_path, epochs=1, steps_per_epoch=1, batch=2, size=128, progress=False,
+                  mm_per_px=0.3)
+    hp = HeatmapProposer.load(tmp_path / "model.safetensors")
+    assert hp.card["input"]["mm_per_px"] == 0.3 and hp.work_mm_per_px == 0.3
+    rgb = np.zeros((400, 600, 3), np.uint8)
+    heat, _, s = hp.heat(rgb, mm_per_px=0.15)
+    assert s == pytest.approx(0.5) and heat.shape == (-(-200 // STRIDE), -(-300 // STRIDE))
+    assert hp.heat(rgb)[2] == pytest.approx(min(1.0, WORK_WIDTH / 600))

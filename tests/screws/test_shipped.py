@@ -37,15 +37,17 @@ def test_shipped_model_on_fresh_drives(detector):
 
 
 @pytest.mark.slow
-def test_shipped_models_meet_the_synthetic_targets_on_forty_fresh_drives(detector):
+def test_shipped_models_meet_the_synthetic_targets_on_eighty_fresh_drives(detector):
     """The issue's targets, on drives rendered with a seed drawn at run time: detection AP50 >= 0.95,
     head types >= 0.97 on the detected screws, and the fused candidates above Hough's recall.
-    Measured on three sets of 20 (session 12): AP50 0.987-0.997, types 0.986-1.000 (pooled 0.991)."""
+    Session 13, on fixed fresh sets of 40 drives: AP50 0.971 and 0.994, types 0.987 and 0.969; one
+    random set of 40 gave AP50 0.947 (a few confident false detections move the AP of ~160 screws by
+    points), so the test draws 80 drives (~320 screws)."""
     from reclaim.config import ScrewConfig
 
-    seeds = _fresh_seeds(40)
+    seeds = _fresh_seeds(80)
     r = evaluate_synthetic(detector, seeds)
-    assert r["screws"] > 80
+    assert r["screws"] > 160
     assert r["ap50"] >= 0.95
     assert r["type_accuracy"] >= 0.97
     hough = ScrewDetector(ScrewConfig(candidates="hough"), heatmap=detector.heatmap)
@@ -192,3 +194,28 @@ def test_a_screw_of_the_previous_look_is_kept_from_the_lower_track_threshold(det
     # the strongest artefact stays out when the track threshold is above its score
     strict = ScrewDetector(ScrewConfig(track_threshold=min(1.0, a.score + 1e-3)), heatmap=detector.heatmap)
     assert not near(strict.detect(obs.rgb, mm_per_px=mpp, track=here))
+
+
+def test_fused_candidates_are_hough_then_heatmap_whatever_the_threads(detector):
+    """The fused source runs Hough on a worker thread beside the heatmap: its candidates are those of
+    the two sources run one after the other, also when several threads detect at once."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from reclaim.config import ScrewConfig
+    from reclaim.screws.propose import find_candidates, merge_candidates, resolve_roi
+
+    obs, truth = render_scene(np.random.default_rng(_fresh_seeds(1)[0]), size=(691, 493), stage="lid_off",
+                              cloud=False)
+    mpp = truth.metadata["mm_per_px_table"]
+    roi = resolve_roi(obs.rgb, detector.cfg)
+    hough = find_candidates(obs.rgb, detector.cfg, mm_per_px=mpp, roi_xyxy=roi)
+    heat_only = ScrewDetector(ScrewConfig(candidates="heatmap"), ensemble=detector.ensemble, heatmap=detector.heatmap,
+                              typer=detector.typer)
+    want = merge_candidates(hough, heat_only.candidates(obs.rgb, mm_per_px=mpp, roi_xyxy=roi))
+    assert len(hough) and len(want) >= len(hough)
+    with ThreadPoolExecutor(3) as pool:
+        got = list(pool.map(lambda _: detector.candidates(obs.rgb, mm_per_px=mpp), range(3)))
+    for g in got:
+        np.testing.assert_allclose(g.center_xy, want.center_xy)
+        np.testing.assert_allclose(g.radius, want.radius)
+        assert list(g.source) == list(want.source)

@@ -10,8 +10,10 @@ runs at a fixed scale, radii are reported in millimetres and the classifier can 
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -20,10 +22,23 @@ from ..config import ScrewConfig
 from ..errors import CalibrationError, ModelError
 from ..scene import Entities, Observation, Screw
 from .classify import Ensemble, Prediction, ScrewClassifier
-from .propose import Candidates, circle_iou, crop_candidates, find_candidates, merge_candidates
+from .propose import Candidates, circle_iou, crop_candidates, find_candidates, merge_candidates, resolve_roi
 from .types import NAMES, bit_for
 
 __all__ = ["ScrewDetector", "rig_mm_per_px", "head_scales", "head_scale_fn", "nms_circles"]
+
+
+_POOL: ThreadPoolExecutor | None = None
+_POOL_LOCK = threading.Lock()
+
+
+def _pool() -> ThreadPoolExecutor:
+    """The one worker thread the Hough stage runs on beside the heatmap (made on first use)."""
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(1, thread_name_prefix="reclaim-hough")
+        return _POOL
 
 
 def rig_mm_per_px(obs: Observation, *, height_m: float = 0.0) -> float | None:
@@ -201,11 +216,17 @@ class ScrewDetector:
         dropped; heatmap peaks outside the device region are dropped too.
         """
         src = self.cfg.candidates if self.heatmap is not None else "hough"
-        hough = find_candidates(rgb, self.cfg, mm_per_px=mm_per_px, roi_xyxy=roi_xyxy) if src != "heatmap" else None
         if src == "hough":
-            return hough
-        roi = (hough.meta.get("roi_xyxy") if hough is not None else None) or roi_xyxy
-        heat = self.heatmap.propose(rgb, mm_per_px=mm_per_px, roi_xyxy=roi)
+            return find_candidates(rgb, self.cfg, mm_per_px=mm_per_px, roi_xyxy=roi_xyxy)
+        hough = None
+        roi = roi_xyxy
+        if src != "heatmap":  # fused: Hough (OpenCV) runs beside the heatmap (torch), both outside the GIL
+            roi = resolve_roi(rgb, self.cfg, roi_xyxy)
+            hough = _pool().submit(find_candidates, rgb, self.cfg, mm_per_px=mm_per_px, roi_xyxy=roi)
+        try:
+            heat = self.heatmap.propose(rgb, mm_per_px=mm_per_px, roi_xyxy=roi)
+        finally:
+            hough = hough.result() if hough is not None else None
         if roi is not None and len(heat):
             x0, y0, x1, y1 = roi
             inside = ((heat.center_xy[:, 0] >= x0) & (heat.center_xy[:, 0] < x1)

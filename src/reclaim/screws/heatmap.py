@@ -5,8 +5,8 @@ and place the rest with a mean IoU of about 0.8 (the thesis' ceiling). This head
 centres directly: EfficientNet-Lite0 features at strides 4, 8 and 16 are merged top-down (an FPN
 in miniature) into a stride-4 map with three outputs per cell, CenterNet-style: the probability
 that a screw centre lies there (a Gaussian target of sigma ~ r/3), the sub-cell offset of the
-centre and the log radius. It runs on the whole photo at a working scale (``WORK_MM_PER_PX``
-when the image scale is known, else ``WORK_WIDTH`` pixels wide). Its peaks are candidates like
+centre and the log radius. It runs on the whole photo at a working scale (the model card's
+``input.mm_per_px`` when the image scale is known, else ``WORK_WIDTH`` pixels wide). Its peaks are candidates like
 Hough's; :func:`reclaim.screws.propose.merge_candidates` fuses both sources and the crop
 classifier decides, as for Hough candidates.
 """
@@ -86,10 +86,12 @@ def heatmap_targets(shape_hw: tuple[int, int], centers: np.ndarray, radii: np.nd
     return heat, reg, mask
 
 
-def work_scale(W: int, mm_per_px: float | None) -> float:
-    """Working scale of the heatmap (output px per input px)."""
+def work_scale(W: int, mm_per_px: float | None, work_mm_per_px: float = WORK_MM_PER_PX) -> float:
+    """Working scale of the heatmap (output px per input px): ``work_mm_per_px`` per pixel when the
+    image scale is known, else ``WORK_WIDTH`` pixels wide.
+    """
     if mm_per_px:
-        return mm_per_px / WORK_MM_PER_PX
+        return mm_per_px / work_mm_per_px
     return min(1.0, WORK_WIDTH / max(W, 1))
 
 
@@ -101,6 +103,9 @@ class HeatmapProposer:
     card: dict = field(default_factory=dict)
     version: str = ""
     threshold: float = 0.3
+    #: mm per working pixel when the image scale is known: the scale the model was trained at (its
+    #: card's ``input.mm_per_px``)
+    work_mm_per_px: float = WORK_MM_PER_PX
 
     @classmethod
     def load(cls, path: str | Path | None = None, *, threshold: float | None = None) -> HeatmapProposer:
@@ -121,7 +126,10 @@ class HeatmapProposer:
         # NHWC convolutions: about half the CPU time of NCHW for this network, same outputs
         model = model.to(memory_format=torch.channels_last)
         thr = threshold if threshold is not None else float(card.get("threshold", 0.3))
-        return cls(model=model, card=card, version=weights_hash(path), threshold=thr)
+        work = float(card.get("input", {}).get("mm_per_px", WORK_MM_PER_PX))
+        if not work > 0:
+            raise ModelError(f"{path}: the card's input.mm_per_px must be positive, found {work}")
+        return cls(model=model, card=card, version=weights_hash(path), threshold=thr, work_mm_per_px=work)
 
     def heat(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
              scale: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
@@ -135,7 +143,7 @@ class HeatmapProposer:
         from ..nn.backbones import to_tensor
 
         H, W = rgb.shape[:2]
-        s = float(scale) if scale is not None else work_scale(W, mm_per_px)
+        s = float(scale) if scale is not None else work_scale(W, mm_per_px, self.work_mm_per_px)
         w, h = max(32, round(W * s)), max(32, round(H * s))
         small = cv2.resize(np.ascontiguousarray(rgb[..., :3]), (w, h),
                            interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
@@ -159,7 +167,7 @@ class HeatmapProposer:
         import cv2
 
         H, W = rgb.shape[:2]
-        s = work_scale(W, mm_per_px)
+        s = work_scale(W, mm_per_px, self.work_mm_per_px)
         ox = oy = 0
         if roi_xyxy is not None:
             m = margin_work_px / s

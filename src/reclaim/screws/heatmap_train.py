@@ -1,6 +1,6 @@
 """Training the screw-centre heatmap (:mod:`reclaim.screws.heatmap`) on rendered scenes.
 
-Scenes are rendered, scaled to the working scale (0.22 mm per pixel) and kept in memory with
+Scenes are rendered, scaled to the working scale (``mm_per_px``, 0.22 mm per pixel by default) and kept in memory with
 their screws (centres and radii in working pixels; artefacts are not screws and stay negative).
 Each step takes random 256 x 256 windows with flips, 90-degree turns and photometric changes;
 the loss is CenterNet's penalty-reduced focal loss on the heat and an L1 loss on the sub-cell
@@ -21,9 +21,11 @@ from .heatmap import STRIDE, WORK_MM_PER_PX, WORK_WIDTH, build_heatnet, heatmap_
 __all__ = ["render_heatmap_scenes", "box_heatmap_scenes", "train_heatmap"]
 
 
-def render_heatmap_scenes(seeds, *, family: str = "hdd", progress: bool = False) -> list[tuple[np.ndarray, np.ndarray,
-                                                                                             np.ndarray]]:
-    """Render one scene per seed at the working scale: [(rgb, centres (k, 2), radii (k,))]."""
+def render_heatmap_scenes(seeds, *, family: str = "hdd", progress: bool = False,
+                          mm_per_px: float = WORK_MM_PER_PX) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Render one scene per seed at the working scale (``mm_per_px`` per pixel):
+    [(rgb, centres (k, 2), radii (k,))].
+    """
     import cv2
 
     from ..synth import render_scene
@@ -36,7 +38,7 @@ def render_heatmap_scenes(seeds, *, family: str = "hdd", progress: bool = False)
         it = tqdm(it, desc=f"render {family}", dynamic_ncols=True)
     for seed in it:
         obs, truth = render_scene(np.random.default_rng(seed), family, cloud=False)
-        s = float(truth.metadata["mm_per_px_table"]) / WORK_MM_PER_PX
+        s = float(truth.metadata["mm_per_px_table"]) / mm_per_px
         H, W = obs.rgb.shape[:2]
         rgb = cv2.resize(obs.rgb, (round(W * s), round(H * s)), interpolation=cv2.INTER_AREA)
         sc = [x for x in truth.screws if x.label == "screw"]
@@ -96,10 +98,12 @@ def _window(rng, rgb, c, r, size, photometric):
 def train_heatmap(scenes: list, *, out: str | Path, epochs: int = 6, steps_per_epoch: int = 150, batch: int = 8,
                   size: int = 256, lr: float = 1e-3, seed: int = 0, threads: int | None = None,
                   progress: bool = True, val_scenes: list | None = None, init: str | Path | None = None,
-                  card_extra: dict | None = None) -> dict[str, Any]:
+                  card_extra: dict | None = None, mm_per_px: float = WORK_MM_PER_PX) -> dict[str, Any]:
     """Train the heatmap; writes ``out/model.safetensors`` with its card and returns the history.
 
     ``init`` starts from earlier weights (e.g. the shipped heatmap) instead of ImageNet.
+    ``mm_per_px`` is the working scale the rendered ``scenes`` were made at
+    (:func:`render_heatmap_scenes`); the card records it and the proposer works at it.
     """
     torch = require("torch", "ml")
     F = torch.nn.functional
@@ -155,7 +159,7 @@ def train_heatmap(scenes: list, *, out: str | Path, epochs: int = 6, steps_per_e
     card = {"name": "screw_heatmap", "task": "screw centre heatmap (learned candidate source)",
             "architecture": "EfficientNet-Lite0 strides 4/8/16, top-down merge (48 ch), 3x3 conv, 1x1 -> "
                             "heat, dx, dy, log r at stride 4",
-            "input": {"mm_per_px": WORK_MM_PER_PX, "stride": STRIDE, "width": 48,
+            "input": {"mm_per_px": float(mm_per_px), "stride": STRIDE, "width": 48,
                       "normalisation": "(x - 127) / 128, RGB"},
             "classes": ["screw_centre"], "threshold": 0.3,
             "training": {"epochs": epochs, "steps_per_epoch": steps_per_epoch, "batch": batch, "window": size,

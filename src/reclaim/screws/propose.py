@@ -28,8 +28,8 @@ import numpy as np
 from ..config import ScrewConfig
 from ..errors import ConfigError, ShapeError
 
-__all__ = ["Candidates", "find_candidates", "crop_candidates", "crop_fixed_scale", "device_roi", "box_iou",
-           "circle_iou", "merge_candidates"]
+__all__ = ["Candidates", "find_candidates", "crop_candidates", "crop_fixed_scale", "device_roi", "resolve_roi",
+           "box_iou", "circle_iou", "merge_candidates"]
 
 
 @dataclass
@@ -118,6 +118,19 @@ def device_roi(rgb: np.ndarray, *, pad: float = 0.02) -> tuple[int, int, int, in
             min(W, int(math.ceil((x + w) / s + px))), min(H, int(math.ceil((y + h) / s + py))))
 
 
+def resolve_roi(rgb: np.ndarray, cfg: ScrewConfig, roi_xyxy: tuple[float, float, float, float] | None = None
+                ) -> tuple[int, int, int, int]:
+    """The device region the candidates are looked for in, as whole pixels inside the photo:
+    ``roi_xyxy``, else ``cfg.roi_xyxy``, else :func:`device_roi` (``cfg.auto_roi``), else the photo.
+    """
+    H, W = np.asarray(rgb).shape[:2]
+    roi = roi_xyxy if roi_xyxy is not None else cfg.roi_xyxy
+    if roi is None:
+        roi = device_roi(rgb) if cfg.auto_roi and np.asarray(rgb).ndim == 3 else (0, 0, W, H)
+    return (max(0, int(roi[0])), max(0, int(roi[1])),
+            min(W, int(math.ceil(roi[2]))), min(H, int(math.ceil(roi[3]))))
+
+
 def _work_scale(W: int, cfg: ScrewConfig, mm_per_px: float | None) -> float:
     if mm_per_px is not None and mm_per_px > 0 and cfg.work_mm_per_px:
         return min(1.0, mm_per_px / cfg.work_mm_per_px)
@@ -139,12 +152,8 @@ def find_candidates(rgb: np.ndarray, cfg: ScrewConfig | None = None, *, mm_per_p
         The candidates, strongest first (OpenCV returns them by accumulator votes).
     """
     cfg = cfg or ScrewConfig()
-    H, W = np.asarray(rgb).shape[:2]
-    roi = roi_xyxy if roi_xyxy is not None else cfg.roi_xyxy
-    if roi is None:
-        roi = device_roi(rgb) if cfg.auto_roi and np.asarray(rgb).ndim == 3 else (0, 0, W, H)
-    x0, y0 = max(0, int(roi[0])), max(0, int(roi[1]))
-    x1, y1 = min(W, int(math.ceil(roi[2]))), min(H, int(math.ceil(roi[3])))
+    W = np.asarray(rgb).shape[1]
+    x0, y0, x1, y1 = resolve_roi(rgb, cfg, roi_xyxy)
     if x1 - x0 < 8 or y1 - y0 < 8:
         return Candidates.empty()
     s = _work_scale(W, cfg, mm_per_px)
