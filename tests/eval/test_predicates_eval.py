@@ -175,3 +175,61 @@ def test_shipped_models_on_rendered_drives():
     for name in ("screw_fastens", "contains", "next_to"):
         assert ev.end_to_end[name].tp > 0
         assert ev.given_detection[name].precision >= 0.8
+
+
+def _slot_scene() -> tuple[Scene, dict[str, np.ndarray]]:
+    """A long slot (the cavity) with the platter along its top, the bay along its bottom and left end,
+    the magnet at its right end only (a small share of the rim, but a lever's width of it), and a pcb
+    far away."""
+    shape = (300, 400)
+    platter = np.zeros(shape, bool)
+    platter[60:97, 90:300] = True
+    magnet = np.zeros(shape, bool)
+    magnet[90:150, 303:340] = True
+    pcb = np.zeros(shape, bool)
+    pcb[250:290, 20:120] = True
+    slot = np.zeros(shape, bool)
+    slot[100:140, 100:300] = True
+    bay = ~(platter | magnet | pcb | slot)
+    comps = [Component.from_mask(bay, id="bay_0", label="bay"),
+             Component.from_mask(platter, id="platter_0", label="platter"),
+             Component.from_mask(magnet, id="magnet_0", label="magnet"),
+             Component.from_mask(pcb, id="pcb_0", label="pcb")]
+    gaps = [Gap(id="gap_0", point_indices=np.arange(100, 200))]
+    outlines = {"gap_0": np.array([[100, 100], [299, 100], [299, 139], [100, 139]], float)}
+    return Scene(components=comps, gaps=gaps, image_size=shape), outlines
+
+
+def test_rim_reading_takes_any_two_bordering_parts_as_true():
+    from reclaim.config import RelationsConfig
+    from reclaim.eval.predicates import RIM
+    from reclaim.relations import gap_rim_contacts
+
+    truth, outlines = _slot_scene()
+    cfg = RelationsConfig(reference_px=None)  # thresholds in pixels of this small image
+    rim = gap_rim_contacts(truth, outlines, config=cfg)["gap_0"]
+    assert rim["bay_0"] > rim["platter_0"] > rim["magnet_0"] >= 30 and "pcb_0" not in rim
+    keys = {p.args for p in truth_predicates(truth, outlines=outlines, config=cfg, names=("gap_between",))}
+    assert keys == {("gap_0", "bay_0", "platter_0")}  # the magnet's share is under 12 %
+
+    pred = _renamed(truth)  # component_0 bay, _1 platter, _2 magnet, _3 pcb; g0 the slot
+    said = [Predicate(name="gap_between", args=("g0", "component_0", "component_2")),  # true: both border it
+            Predicate(name="gap_between", args=("g0", "component_0", "component_3"))]  # the pcb does not
+    ev = evaluate_scene(pred.replace(predicates=said), truth, outlines=outlines, config=cfg,
+                        names=("gap_between",))
+    strict, rimc = ev.end_to_end["gap_between"], ev.end_to_end[RIM]
+    assert (strict.tp, strict.fp, strict.fn) == (0, 2, 1)
+    assert (rimc.tp, rimc.fp, rimc.fn, rimc.found) == (1, 1, 0, 1)
+    assert rimc.precision == 0.5 and rimc.recall == 1.0
+    # a part touching the rim for less than the lever's width does not border it
+    tight = evaluate_scene(pred.replace(predicates=said[:1]), truth, outlines=outlines, config=cfg,
+                           names=("gap_between",), rim_touch_px=rim["magnet_0"] + 1)
+    assert tight.end_to_end[RIM].tp == 0 and tight.end_to_end[RIM].fn == 1
+    # the truth's own pair is true in both readings; counts add up across scenes
+    total = PredicateEvaluation()
+    for _ in range(2):
+        total.add(evaluate_scene(pred.replace(predicates=[Predicate(name="gap_between",
+                                                                    args=("g0", "component_1", "component_0"))]),
+                                 truth, outlines=outlines, config=cfg, names=("gap_between",)))
+    assert total.end_to_end["gap_between"].tp == 2 and total.end_to_end[RIM].to_dict()["tp_truth"] == 2
+    assert total.end_to_end[RIM].recall == 1.0

@@ -216,3 +216,27 @@ def test_the_same_framing_at_another_resolution_gives_the_same_relations():
     small = predicate_set(derive(scene, config=cfg).predicates, ("next_to",))
     big = predicate_set(derive(big_scene, config=cfg).predicates, ("next_to",))
     assert big < small
+
+
+def test_screw_fastens_falls_back_to_the_part_under_most_of_the_ring():
+    """A lid's found mask stops short of its rim strip, where the lid screws sit: no part covers half
+    the ring, and the screw still fastens the lid (the part under most of it), not nothing."""
+    h, w = 400, 500
+    lid = np.zeros((h, w), bool)
+    lid[40:360, 40:460] = True
+    found = np.zeros((h, w), bool)
+    found[62:340, 62:440] = True  # the brushed top only: the rim strip (22 px) was not segmented
+    screws = [Screw(id="edge", score=0.9, center_xy=(58, 150), radius_px=9),  # on the strip: ~40 % of its ring found
+              Screw(id="middle", score=0.9, center_xy=(250, 200), radius_px=9),
+              Screw(id="table", score=0.9, center_xy=(10, 200), radius_px=5)]  # nothing under it
+    truth = derive(Scene(components=[Component.from_mask(lid, id="lid_0", label="lid")], screws=screws,
+                         image_size=(h, w)))
+    assert {p.args for p in truth.predicates if p.name == "screw_fastens"} == {("edge", "lid_0"), ("middle", "lid_0")}
+    seen = Scene(components=[Component.from_mask(found, id="lid_0", label="lid")], screws=screws, image_size=(h, w))
+    got = {p.args: p for p in derive(seen).predicates if p.name == "screw_fastens"}
+    assert set(got) == {("edge", "lid_0"), ("middle", "lid_0")}
+    assert got[("edge", "lid_0")].params.get("fallback") and not got[("middle", "lid_0")].params.get("fallback")
+    assert got[("edge", "lid_0")].score < got[("middle", "lid_0")].score
+    assert ("blocked_by", "lid_0", "edge") in predicate_set(derive(seen).predicates, ("blocked_by",))
+    off = derive(seen, config=RelationsConfig(fastens_fallback_share=1.0))
+    assert {p.args for p in off.predicates if p.name == "screw_fastens"} == {("middle", "lid_0")}

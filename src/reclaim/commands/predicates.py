@@ -58,7 +58,9 @@ def evaluate(
 
     t = Table(title=f"predicates on {ev.n_scenes} rendered drives (stage {stage}, seed {seed})",
               caption="e2e: end to end, every predicate (detection misses included); gd: given detection, "
-                      "only predicates whose entities were all detected and matched")
+                      "only predicates whose entities were all detected and matched; gap_between_rim: a named pair is "
+                      "true when both parts border the found cavity, and a cavity is found when one true pair "
+                      "names it (docs/relations.md)")
     t.add_column("predicate", no_wrap=True)
     for reading in ("e2e", "gd"):
         for col in ("P", "R", "TP", "FP", "FN"):

@@ -52,11 +52,13 @@ import numpy as np
 from ..relations.predicates import mask_box
 from ..scene import Component, Gap, Predicate, Scene, Screw
 
-__all__ = ["SCORED", "EntityMatch", "PredicateCounts", "PredicateEvaluation", "match_entities",
+__all__ = ["SCORED", "RIM", "EntityMatch", "PredicateCounts", "PredicateEvaluation", "match_entities",
            "truth_predicates", "gap_outlines_px", "evaluate_scene", "evaluate_synthetic"]
 
 #: the predicates scored by default
 SCORED: tuple[str, ...] = ("screw_fastens", "contains", "next_to", "gap_between")
+#: the rim reading of ``gap_between`` (see :func:`evaluate_scene`), reported beside the strict one
+RIM = "gap_between_rim"
 
 
 # ------------------------------------------------------------------------------------------
@@ -217,6 +219,14 @@ class PredicateCounts:
     tp: int = 0
     fp: int = 0
     fn: int = 0
+    #: truth items found, where it differs from ``tp`` (predictions that are true): the rim reading
+    #: of ``gap_between``, where several true statements may be made about one cavity
+    tp_truth: int | None = None
+
+    @property
+    def found(self) -> int:
+        """Truth items found (``tp_truth``, else ``tp``)."""
+        return self.tp if self.tp_truth is None else self.tp_truth
 
     @property
     def precision(self) -> float:
@@ -225,10 +235,12 @@ class PredicateCounts:
 
     @property
     def recall(self) -> float:
-        """TP / (TP + FN); NaN when the truth has none."""
-        return self.tp / (self.tp + self.fn) if self.tp + self.fn else float("nan")
+        """Found / (found + FN); NaN when the truth has none."""
+        return self.found / (self.found + self.fn) if self.found + self.fn else float("nan")
 
     def add(self, other: PredicateCounts) -> None:
+        if self.tp_truth is not None or other.tp_truth is not None:
+            self.tp_truth = self.found + other.found
         self.tp += other.tp
         self.fp += other.fp
         self.fn += other.fn
@@ -237,8 +249,10 @@ class PredicateCounts:
         def r(v: float) -> float | None:
             return None if math.isnan(v) else round(v, 4)
 
-        return {"tp": self.tp, "fp": self.fp, "fn": self.fn, "precision": r(self.precision),
-                "recall": r(self.recall)}
+        out = {"tp": self.tp, "fp": self.fp, "fn": self.fn, "precision": r(self.precision), "recall": r(self.recall)}
+        if self.tp_truth is not None:
+            out["tp_truth"] = self.tp_truth
+        return out
 
 
 @dataclass
@@ -387,7 +401,7 @@ def truth_predicates(truth: Scene, *, outlines: Mapping[str, np.ndarray] | None 
 def evaluate_scene(pred: Scene, truth: Scene, *, truth_preds: Sequence[Predicate] | None = None,
                    outlines: Mapping[str, np.ndarray] | None = None, names: Sequence[str] = SCORED,
                    match: EntityMatch | None = None, config: Any = None, max_examples: int = 20,
-                   **match_kw: Any) -> PredicateEvaluation:
+                   rim_touch_px: float = 30.0, **match_kw: Any) -> PredicateEvaluation:
     """Score the predicates of one predicted scene against the truth.
 
     Args:
@@ -399,7 +413,21 @@ def evaluate_scene(pred: Scene, truth: Scene, *, truth_preds: Sequence[Predicate
         match: the entity matching (default :func:`match_entities` with ``match_kw``).
         config: relation thresholds for the truth's predicates.
         max_examples: at most this many wrong/missed predicates per name kept in ``errors``.
+        rim_touch_px: the rim reading of ``gap_between`` (:data:`RIM`): a part borders a true
+            cavity where it runs along the cavity's rim band for at least this length (px of a
+            ``reference_px`` image; 30 px, two band widths, is about 4 mm, a lever blade's width,
+            on a 3.5" drive filling a 1382-px image).
         **match_kw: passed to :func:`match_entities`.
+
+    With ``gap_between`` scored, a third row :data:`RIM` reads
+    ``gap_between`` as a statement about the world: a predicted ``gap_between(g, a, b)`` is true
+    when ``g`` matched a true cavity and both ``a`` and ``b`` border that cavity (``rim_touch_px``
+    along its rim, :func:`reclaim.relations.gap_rim_contacts` on the true masks); a true cavity
+    that the truth names (two parts with ``gap_between_share`` of its band) is found when at least
+    one true statement is made about it (``tp_truth``). The strict row asks for the truth's one
+    pair, the two largest neighbours of the whole cavity: a moat found in pieces, each named by
+    the parts at its own place (bay and magnet at the magnet's end), is wrong there although the
+    piece does lie between those parts.
     """
     names = tuple(names)
     m = match or match_entities(pred, truth, **match_kw)
@@ -434,9 +462,39 @@ def evaluate_scene(pred: Scene, truth: Scene, *, truth_preds: Sequence[Predicate
                               "fn": sorted(str(k[1:]) for k in tg - pg)[:max_examples],
                               "fp_unmatched": sorted(str(k[1:]) for k in (pk - tk) - pg)[:max_examples],
                               "fn_undetected": sorted(str(k[1:]) for k in (tk - pk) - tg)[:max_examples]}
+    if "gap_between" in names:
+        _rim_reading(ev, examples if max_examples else None, truth, outlines or {}, config, rim_touch_px,
+                     {k for k in t_keys if k[0] == "gap_between"}, {k for k in p_keys if k[0] == "gap_between"},
+                     {k for k in p_matched if k[0] == "gap_between"}, set(m.gaps.values()), max_examples)
     if max_examples:
         ev.errors.append(examples)
     return ev
+
+
+def _rim_reading(ev: PredicateEvaluation, examples: dict[str, Any] | None, truth: Scene,
+                 outlines: Mapping[str, np.ndarray], config: Any, touch_px: float, t_keys: set, p_keys: set,
+                 p_matched: set, found_gaps: set[str], max_examples: int) -> None:
+    """``gap_between`` read as a statement about the world (:data:`RIM`; see :func:`evaluate_scene`)."""
+    from ..config import RelationsConfig
+    from ..relations import gap_rim_contacts
+
+    contacts = (gap_rim_contacts(truth, dict(outlines), config=config if config is not None else RelationsConfig())
+                if outlines else {})
+    borders = {g: {p for p, length in c.items() if length >= touch_px} for g, c in contacts.items()}
+
+    def true(k: tuple[str, ...]) -> bool:
+        return k[2] != k[3] and {k[2], k[3]} <= borders.get(k[1], set())
+
+    cavities = {k[1] for k in t_keys}
+    for reading, preds, units in ((ev.end_to_end, p_keys, cavities),
+                                  (ev.given_detection, p_matched, cavities & found_gaps)):
+        good = {k for k in preds if true(k)}
+        named = {k[1] for k in good}
+        reading[RIM] = PredicateCounts(tp=len(good), fp=len(preds - good), fn=len(units - named),
+                                       tp_truth=len(units & named))
+    if examples is not None:
+        examples[RIM] = {"fp": sorted(str(k[1:]) for k in p_keys if not true(k))[:max_examples],
+                         "fn": sorted(cavities - {k[1] for k in p_keys if true(k)})[:max_examples]}
 
 
 def evaluate_synthetic(n: int, seed0: int = 900_000, *, stage: str | None = "lid_off",

@@ -5,9 +5,9 @@ from __future__ import annotations
 from ..config import RelationsConfig
 from ..scene import Scene
 from .affordances import derive_affordances
-from .predicates import PredicateContext, derive_predicates, predicate_set
+from .predicates import PredicateContext, derive_predicates, gap_rim_contacts, predicate_set
 
-__all__ = ["derive", "derive_predicates", "derive_affordances", "PredicateContext", "predicate_set"]
+__all__ = ["derive", "derive_predicates", "derive_affordances", "PredicateContext", "gap_rim_contacts", "predicate_set"]
 
 
 def derive(scene: Scene, *, config: RelationsConfig | None = None, context: PredicateContext | None = None) -> Scene:

@@ -12,7 +12,9 @@ Vocabulary (arguments are entity ids):
 
 ``screw_fastens(screw, part)``
     the ring around the screw head (radius 1.1 r .. 1.1 r + margin) lies mostly (>= 50 %) on ``part``;
-    of several parts (overlapping masks), the smallest: the one lying on the others.
+    of several parts (overlapping masks), the smallest: the one lying on the others. Where no part
+    covers half the ring, the part covering most of it, from ``fastens_fallback_share`` (10 %) on
+    (``params["fallback"]``; a found lid mask stops short of the rim strip the lid screws sit on).
 ``wire_on(wire, part)``
     at least 30 % of the wire's skeleton points lie on ``part`` (its filled outline grown by the
     wire width).
@@ -51,7 +53,7 @@ import numpy as np
 from ..config import RelationsConfig, reference_scale
 from ..scene import Component, Gap, Predicate, Scene, Screw, Wire
 
-__all__ = ["derive_predicates", "PredicateContext"]
+__all__ = ["derive_predicates", "PredicateContext", "gap_rim_contacts"]
 
 
 @dataclass
@@ -246,14 +248,25 @@ def _screw_fastens(screws: list[Screw], masks: _Masks, cfg: RelationsConfig) -> 
         # overlap (a head-contacts mask inside a bay mask), the smaller part is the one lying on the
         # other, the one the screw holds down
         best, share = -1, 0.0
+        most, most_share = -1, 0.0
         for i, m in enumerate(masks.masks):
             cover = float(masks.sample(m, pts).mean())
             if cover >= 0.5 and (best < 0 or masks.area[i] < masks.area[best]):
                 best, share = i, cover
+            if cover > most_share:
+                most, most_share = i, cover
+        # a screw holds something down: where no found mask covers half the ring (a lid's mask that
+        # stops short of its rim strip, where the lid screws sit), the part covering most of it
+        fallback = best < 0 and most >= 0 and most_share >= cfg.fastens_fallback_share
+        if fallback:
+            best, share = most, most_share
         if best >= 0:
+            params: dict[str, Any] = {"ring_share": round(share, 3)}
+            if fallback:
+                params["fallback"] = True
             out.append(Predicate(name="screw_fastens", args=(s.id, masks.comps[best].id),
                                  score=min(1.0, s.score * share) if s.score == s.score else share,
-                                 params={"ring_share": round(share, 3)}))
+                                 params=params))
     return out
 
 
@@ -358,7 +371,9 @@ def _gap_groups(fills: list[np.ndarray], reach: float) -> np.ndarray:
     return connected_components(near, directed=False)[1]
 
 
-def _gaps(gaps: list[Gap], masks: _Masks, cfg: RelationsConfig, outlines: dict[str, np.ndarray]) -> list[Predicate]:
+def _gap_bands(gaps: list[Gap], masks: _Masks, cfg: RelationsConfig, outlines: dict[str, np.ndarray]
+               ) -> list[tuple[Gap, np.ndarray, np.ndarray]]:
+    """(gap, band of ``gap_between_px`` around its opening outline, filled opening) at working scale."""
     band = max(cfg.gap_between_px * masks.px, 1.0)
     items = []
     for g in gaps:
@@ -371,6 +386,35 @@ def _gaps(gaps: list[Gap], masks: _Masks, cfg: RelationsConfig, outlines: dict[s
         cv2.polylines(ring, [pts], True, 1, thickness=max(1, int(round(2 * band))), shift=2)
         cv2.fillPoly(fill, [pts], 1, shift=2)
         items.append((g, ring > 0, fill > 0))
+    return items
+
+
+def gap_rim_contacts(scene: Scene, outlines: dict[str, np.ndarray], *, config: RelationsConfig | None = None,
+                     work_px: int = PredicateContext().work_px) -> dict[str, dict[str, float]]:
+    """How far each part runs along each gap's rim: gap id -> {part id: length in threshold px}.
+
+    The length is the part's area inside the band of ``gap_between_px`` on either side of the gap's
+    opening outline divided by ``gap_between_px`` (a part lying along the outline fills the band's
+    outer half; inside lies the cavity), in pixels of a ``reference_px`` image (like every
+    threshold). ``gap_between`` names the two parts with the largest shares of that band; this
+    gives every part that borders the gap, for scoring a named pair as true where a cavity
+    borders more than two parts (``reclaim.eval.predicates``).
+    """
+    cfg = config or RelationsConfig()
+    comps = list(scene.components)
+    if not comps:
+        return {}
+    masks = _Masks(comps, scene.image_size, work_px, cfg.reference_px)
+    width = max(cfg.gap_between_px * masks.px, 1.0)
+    out: dict[str, dict[str, float]] = {}
+    for g, ring, _ in _gap_bands(list(scene.gaps), masks, cfg, outlines):
+        out[g.id] = {masks.comps[i].id: round(n / width / masks.px, 2)
+                     for i, m in enumerate(masks.masks) if (n := masks.overlap(ring, i))}
+    return out
+
+
+def _gaps(gaps: list[Gap], masks: _Masks, cfg: RelationsConfig, outlines: dict[str, np.ndarray]) -> list[Predicate]:
+    items = _gap_bands(gaps, masks, cfg, outlines)
     # pieces of one cavity (openings closer than gap_group_px: a slit or neck the cloud does not
     # resolve) are named by the parts around all of them, as the cavity is
     if not items:
