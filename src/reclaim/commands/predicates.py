@@ -33,7 +33,7 @@ def evaluate(
 
     from .._codec import clean_json
     from ..errors import InputError
-    from ..eval.predicates import evaluate_synthetic
+    from ..eval.predicates import evaluate_synthetic, tp_text
     from ..synth.render import STAGES
 
     if synthetic <= 0:
@@ -60,14 +60,14 @@ def evaluate(
               caption="e2e: end to end, every predicate (detection misses included); gd: given detection, "
                       "only predicates whose entities were all detected and matched; gap_between_rim: a named pair is "
                       "true when both parts border the found cavity, and a cavity is found when one true pair "
-                      "names it (docs/relations.md)")
+                      "names it (TP a/b: a true pairs, b cavities found; docs/relations.md)")
     t.add_column("predicate", no_wrap=True)
     for reading in ("e2e", "gd"):
         for col in ("P", "R", "TP", "FP", "FN"):
             t.add_column(f"{reading} {col}", justify="right", no_wrap=True)
     for r in ev.rows():
-        t.add_row(r["predicate"], _f(r["e2e_precision"]), _f(r["e2e_recall"]), str(r["e2e_tp"]), str(r["e2e_fp"]),
-                  str(r["e2e_fn"]), _f(r["gd_precision"]), _f(r["gd_recall"]), str(r["gd_tp"]), str(r["gd_fp"]),
+        t.add_row(r["predicate"], _f(r["e2e_precision"]), _f(r["e2e_recall"]), tp_text(r, "e2e"), str(r["e2e_fp"]),
+                  str(r["e2e_fn"]), _f(r["gd_precision"]), _f(r["gd_recall"]), tp_text(r, "gd"), str(r["gd_fp"]),
                   str(r["gd_fn"]))
     con = Console()
     if con.width < 110:  # the table needs about 110 columns (pipes and narrow terminals report 80)

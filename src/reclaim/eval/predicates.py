@@ -53,7 +53,7 @@ from ..relations.predicates import mask_box
 from ..scene import Component, Gap, Predicate, Scene, Screw
 
 __all__ = ["SCORED", "RIM", "EntityMatch", "PredicateCounts", "PredicateEvaluation", "match_entities",
-           "truth_predicates", "gap_outlines_px", "evaluate_scene", "evaluate_synthetic"]
+           "truth_predicates", "gap_outlines_px", "evaluate_scene", "evaluate_synthetic", "tp_text"]
 
 #: the predicates scored by default
 SCORED: tuple[str, ...] = ("screw_fastens", "contains", "next_to", "gap_between")
@@ -303,8 +303,8 @@ class PredicateEvaluation:
         for name in self.end_to_end:
             e, g = self.end_to_end[name], self.given_detection.get(name, PredicateCounts())
             out.append({"predicate": name, "e2e_precision": e.precision, "e2e_recall": e.recall, "e2e_tp": e.tp,
-                        "e2e_fp": e.fp, "e2e_fn": e.fn, "gd_precision": g.precision, "gd_recall": g.recall,
-                        "gd_tp": g.tp, "gd_fp": g.fp, "gd_fn": g.fn})
+                        "e2e_fp": e.fp, "e2e_fn": e.fn, "e2e_found": e.found, "gd_precision": g.precision,
+                        "gd_recall": g.recall, "gd_tp": g.tp, "gd_fp": g.fp, "gd_fn": g.fn, "gd_found": g.found})
         return out
 
     def table(self) -> str:
@@ -316,9 +316,11 @@ class PredicateEvaluation:
                  f"{'':<15}{'end to end':^33}  {'given detection':^33}",
                  f"{'predicate':<15}" + f"{'P':>7}{'R':>7}{'TP':>6}{'FP':>6}{'FN':>6}  " * 2]
         for r in self.rows():
-            lines.append(f"{r['predicate']:<15}{f(r['e2e_precision']):>7}{f(r['e2e_recall']):>7}{r['e2e_tp']:>6}"
-                         f"{r['e2e_fp']:>6}{r['e2e_fn']:>6}  {f(r['gd_precision']):>7}{f(r['gd_recall']):>7}"
-                         f"{r['gd_tp']:>6}{r['gd_fp']:>6}{r['gd_fn']:>6}")
+            lines.append(f"{r['predicate']:<15}{f(r['e2e_precision']):>7}{f(r['e2e_recall']):>7}"
+                         f"{tp_text(r, 'e2e'):>6}{r['e2e_fp']:>6}{r['e2e_fn']:>6}  {f(r['gd_precision']):>7}"
+                         f"{f(r['gd_recall']):>7}{tp_text(r, 'gd'):>6}{r['gd_fp']:>6}{r['gd_fn']:>6}")
+        if any(r["e2e_found"] != r["e2e_tp"] or r["gd_found"] != r["gd_tp"] for r in self.rows()):
+            lines.append("TP a/b: a true predictions, b truth items found (recall = b / (b + FN))")
         ents = ", ".join(f"{k} {v['matched']}/{v['truth']} found ({v['predicted']} predicted)"
                          for k, v in self.entities.items())
         if ents:
@@ -327,6 +329,12 @@ class PredicateEvaluation:
 
     def __str__(self) -> str:
         return self.table()
+
+
+def tp_text(row: Mapping[str, Any], reading: str) -> str:
+    """A row's TP as text: ``"a/b"`` (true predictions / truth items found) where the two differ."""
+    tp, found = row[f"{reading}_tp"], row[f"{reading}_found"]
+    return str(tp) if tp == found else f"{tp}/{found}"
 
 
 def _key(name: str, args: Sequence[str]) -> tuple[str, ...]:
