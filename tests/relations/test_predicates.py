@@ -219,13 +219,14 @@ def test_the_same_framing_at_another_resolution_gives_the_same_relations():
 
 
 def test_screw_fastens_falls_back_to_the_part_under_most_of_the_ring():
-    """A lid's found mask stops short of its rim strip, where the lid screws sit: no part covers half
-    the ring, and the screw still fastens the lid (the part under most of it), not nothing."""
+    """A found lid mask falls short of the lid's edge where a lid screw sits (the model rounds the
+    lid's corners): no part covers half the ring, and the screw still fastens the lid (the part under
+    most of it), not nothing."""
     h, w = 400, 500
     lid = np.zeros((h, w), bool)
     lid[40:360, 40:460] = True
     found = np.zeros((h, w), bool)
-    found[62:340, 62:440] = True  # the brushed top only: the rim strip (22 px) was not segmented
+    found[62:340, 62:440] = True  # 22 px short of the lid's edge
     screws = [Screw(id="edge", score=0.9, center_xy=(58, 150), radius_px=9),  # on the strip: ~40 % of its ring found
               Screw(id="middle", score=0.9, center_xy=(250, 200), radius_px=9),
               Screw(id="table", score=0.9, center_xy=(10, 200), radius_px=5)]  # nothing under it

@@ -14,7 +14,7 @@ Vocabulary (arguments are entity ids):
     the ring around the screw head (radius 1.1 r .. 1.1 r + margin) lies mostly (>= 50 %) on ``part``;
     of several parts (overlapping masks), the smallest: the one lying on the others. Where no part
     covers half the ring, the part covering most of it, from ``fastens_fallback_share`` (10 %) on
-    (``params["fallback"]``; a found lid mask stops short of the rim strip the lid screws sit on).
+    (``params["fallback"]``; a found lid mask rounds off the corners the lid screws sit in).
 ``wire_on(wire, part)``
     at least 30 % of the wire's skeleton points lie on ``part`` (its filled outline grown by the
     wire width).
@@ -256,7 +256,7 @@ def _screw_fastens(screws: list[Screw], masks: _Masks, cfg: RelationsConfig) -> 
             if cover > most_share:
                 most, most_share = i, cover
         # a screw holds something down: where no found mask covers half the ring (a lid's mask that
-        # stops short of its rim strip, where the lid screws sit), the part covering most of it
+        # rounds off the corners the lid screws sit in), the part covering most of it
         fallback = best < 0 and most >= 0 and most_share >= cfg.fastens_fallback_share
         if fallback:
             best, share = most, most_share
