@@ -8,6 +8,10 @@ Prints one JSON line. Targets: >= 2 scenes/s at 1382x986 with cloud, <= 2 s at 4
 
 The 4608x3288 figures vary with the scene (a closed drive's lid, a card's shroud and fans cost
 most), so they are the median and the slowest of several seeds.
+
+Like ``reclaim synth``, the benchmark keeps freed memory for the next arrays
+(:func:`reclaim.memory.retain_freed_memory`, ``retained_memory`` in the output); ``--fresh-memory``
+leaves glibc's default, which maps and zero-fills every large array anew.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import time
 
 import numpy as np
 
+from reclaim.memory import retain_freed_memory
 from reclaim.synth.render import render_scene
 from reclaim.synth.writer import SampleWriter
 
@@ -33,7 +38,9 @@ def main() -> None:
     ap.add_argument("--gpu-big", type=int, default=4, help="graphics-card scenes at 4608x3288")
     ap.add_argument("--stream", type=int, default=20, help="scenes streamed to disk (all outputs)")
     ap.add_argument("--gpu", type=int, default=4, help="graphics-card scenes at 1382x986")
+    ap.add_argument("--fresh-memory", action="store_true", help="leave the allocator's default (see above)")
     a = ap.parse_args()
+    retained = False if a.fresh_memory else retain_freed_memory()
     render_scene(np.random.default_rng(999), size=(1382, 986))  # warm-up (imports, caches)
     t = []
     for i in range(a.n):
@@ -80,6 +87,7 @@ def main() -> None:
         "stream_scenes_per_s_all_outputs": round(a.stream / stream_s, 2),
         "peak_rss_mb": round(rss1 / 1024, 1),
         "rss_growth_while_streaming_mb": round((rss1 - rss0) / 1024, 1),
+        "retained_memory": retained,
         "cpus": os.cpu_count(),
         "load_avg": round(os.getloadavg()[0], 2),
     }))

@@ -11,6 +11,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# `reclaim synth` run in this process (CliRunner) would keep the test process at its peak memory
+# for the rest of the session; tests/test_memory.py checks the setting in a child process
+os.environ.setdefault("RECLAIM_RETAIN_MEMORY", "0")
+
 
 def pytest_addoption(parser):
     parser.addoption("--runslow", action="store_true", default=False, help="run tests marked slow")

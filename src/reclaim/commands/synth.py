@@ -66,6 +66,9 @@ def register(app: typer.Typer) -> None:
         wh = parse_size(size)
         fm = None if formats is None else {f.strip() for f in formats.split(",") if f.strip()}
         writer = SampleWriter(out, formats=fm, overwrite=overwrite)
+        from ..memory import retain_freed_memory
+
+        retain_freed_memory()  # a batch: freed image buffers are reused, not mapped and zero-filled again
         cols = (TextColumn("synth"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
         with Progress(*cols, disable=not progress, transient=False) as bar:
             task = bar.add_task("synth", total=count)
