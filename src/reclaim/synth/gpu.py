@@ -931,11 +931,14 @@ def _back(b: _Builder, rng: np.random.Generator, c: _Card, mask: str, *, finish:
     silk = pcb.meta["silk"]
     # the back of the die: a grid of tiny capacitors; solder joints of the through-hole parts
     P = c.P
-    xs, ys = _device_xy(b, pcb, h)
-    inpk = (np.abs(xs - c.xd) < P / 2 - 3) & (np.abs(ys - c.yd) < P / 2 - 3)
     pitch = float(rng.uniform(1.6, 2.4))
-    grid = (np.mod(xs - c.xd, pitch) < 0.55 * pitch) & (np.mod(ys - c.yd, pitch * 0.6) < 0.45 * pitch * 0.6)
-    _paint(pcb, inpk & grid, (0.55, 0.47, 0.33), gloss=0.35, dh_mm=0.4)
+    # in the window around the die only (1 mm wider than the grid): the same pixels as over the board
+    die = b.local_window(pcb, [rect_mm(c.xd - P / 2 + 2, c.yd - P / 2 + 2, c.xd + P / 2 - 2, c.yd + P / 2 - 2)], h)
+    if die is not None:
+        xs, ys = _device_xy(b, pcb, h, window=die[0])
+        inpk = (np.abs(xs - c.xd) < P / 2 - 3) & (np.abs(ys - c.yd) < P / 2 - 3)
+        grid = (np.mod(xs - c.xd, pitch) < 0.55 * pitch) & (np.mod(ys - c.yd, pitch * 0.6) < 0.45 * pitch * 0.6)
+        _paint(pcb, inpk & grid, (0.55, 0.47, 0.33), gloss=0.35, dh_mm=0.4, window=die[0])
     _silk_box(b, pcb, (c.xd - P / 2, c.yd - P / 2, c.xd + P / 2, c.yd + P / 2), h, silk)
     joints = []
     for x0, y0, x1, _y1, kind in c.power:
