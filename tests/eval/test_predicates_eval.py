@@ -221,6 +221,9 @@ def test_rim_reading_takes_any_two_bordering_parts_as_true():
     assert (strict.tp, strict.fp, strict.fn) == (0, 2, 1)
     assert (rimc.tp, rimc.fp, rimc.fn, rimc.found) == (1, 1, 0, 1)
     assert rimc.precision == 0.5 and rimc.recall == 1.0
+    g = ev.given_detection[RIM]  # every entity matched: the same counts
+    assert (g.tp, g.fp, g.fn, g.found) == (1, 1, 0, 1)
+    assert ev.errors[0][RIM]["fp"] == ["('gap_0', 'bay_0', 'pcb_0')"] and ev.errors[0][RIM]["fn"] == []
     # a part touching the rim for less than the lever's width does not border it
     tight = evaluate_scene(pred.replace(predicates=said[:1]), truth, outlines=outlines, config=cfg,
                            names=("gap_between",), rim_touch_px=rim["magnet_0"] + 1)

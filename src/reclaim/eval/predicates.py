@@ -494,15 +494,15 @@ def _rim_reading(ev: PredicateEvaluation, examples: dict[str, Any] | None, truth
         return k[2] != k[3] and {k[2], k[3]} <= borders.get(k[1], set())
 
     cavities = {k[1] for k in t_keys}
+    good = {k for k in p_keys if true(k)}  # p_matched is a subset of p_keys
     for reading, preds, units in ((ev.end_to_end, p_keys, cavities),
                                   (ev.given_detection, p_matched, cavities & found_gaps)):
-        good = {k for k in preds if true(k)}
-        named = {k[1] for k in good}
-        reading[RIM] = PredicateCounts(tp=len(good), fp=len(preds - good), fn=len(units - named),
+        named = {k[1] for k in good & preds}
+        reading[RIM] = PredicateCounts(tp=len(good & preds), fp=len(preds - good), fn=len(units - named),
                                        tp_truth=len(units & named))
     if examples is not None:
-        examples[RIM] = {"fp": sorted(str(k[1:]) for k in p_keys if not true(k))[:max_examples],
-                         "fn": sorted(cavities - {k[1] for k in p_keys if true(k)})[:max_examples]}
+        examples[RIM] = {"fp": sorted(str(k[1:]) for k in p_keys - good)[:max_examples],
+                         "fn": sorted(cavities - {k[1] for k in good})[:max_examples]}
 
 
 def evaluate_synthetic(n: int, seed0: int = 900_000, *, stage: str | None = "lid_off",

@@ -409,7 +409,7 @@ def gap_rim_contacts(scene: Scene, outlines: dict[str, np.ndarray], *, config: R
     out: dict[str, dict[str, float]] = {}
     for g, ring, _ in _gap_bands(list(scene.gaps), masks, cfg, outlines):
         out[g.id] = {masks.comps[i].id: round(n / width / masks.px, 2)
-                     for i, m in enumerate(masks.masks) if (n := masks.overlap(ring, i))}
+                     for i in range(len(masks.masks)) if (n := masks.overlap(ring, i))}
     return out
 
 
