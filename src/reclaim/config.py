@@ -301,7 +301,14 @@ class GapConfig(BlockConfig):
         "large one is a long moat, e.g. around a platter, not the whole interior)")
     surface_band_m: float = Field(0.005, gt=0, description="width of the rim band that gives the surface plane (m)")
     roi_margin_m: float = Field(0.002, ge=0, description="automatic ROI: shrink the device footprint by this (m)")
-    clustering: Literal["dbscan", "hdbscan", "kmeans"] = Field("dbscan", description="clustering of gap points")
+    clustering: Literal["dbscan", "hdbscan", "kmeans", "grid"] = Field(
+        "dbscan", description="clustering of gap points (the plane surface; the thesis' DBSCAN)")
+    local_clustering: Literal["dbscan", "hdbscan", "kmeans", "grid", "same"] = Field(
+        "grid", description="clustering against the local surface: grid = connected regions of the voxel grid "
+        "(the cavities of the height map, split at necks one cell wide); same = as clustering")
+    grid_core_cells: int = Field(
+        6, ge=1, le=9, description="grid clustering: occupied cells of a 3x3 block that make a core (1 = plain "
+        "8-connectivity; 6 cuts necks one cell wide)")
     dbscan_eps_m: float = Field(0.006, gt=0, description="DBSCAN eps (m; thesis 6 mm)")
     cluster_depth_scale: float = Field(
         0.0, ge=0, description="scale of the depth coordinate in the clustering: 0 = in the plane (a void that "

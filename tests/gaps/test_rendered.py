@@ -1,6 +1,7 @@
 """Gaps in the RGB-D clouds of rendered drives (multi-level: rim, platter, floor) against their truth."""
 
 import numpy as np
+import pytest
 
 from reclaim.gaps import GapDetector
 from reclaim.synth import render_scene
@@ -78,3 +79,32 @@ def test_deep_plane_probe_skips_to_the_local_surface_with_the_same_gaps():
     local = GapDetector(surface="local").detect(obs)
     assert [g.volume_cm3 for g in res.gaps] == [g.volume_cm3 for g in local.gaps]
     assert all(np.array_equal(a.point_indices, b.point_indices) for a, b in zip(res.gaps, local.gaps, strict=True))
+
+
+def _two_pockets(wall_mm: float, rng: np.random.Generator) -> np.ndarray:
+    """A 60 x 60 mm plate 0.4 m below the camera with two 14 x 14 mm pockets, 12 mm deep, that a
+    wall ``wall_mm`` thick parts (camera frame, m; random points, 16 per mm2)."""
+    ab = rng.uniform(0.0, 0.06, (57_600, 2))
+    a, b = ab[:, 0] * 1e3, ab[:, 1] * 1e3
+    pocket = (b >= 23) & (b < 37) & (((a >= 10) & (a < 24)) | ((a >= 24 + wall_mm) & (a < 38 + wall_mm)))
+    return np.column_stack([ab - 0.03, np.where(pocket, 0.412, 0.400)])
+
+
+@pytest.mark.parametrize("wall_mm", [3.5, 5.0])
+def test_two_cavities_a_thin_wall_parts_stay_two(wall_mm):
+    """Against the local surface the gap voxels are grouped as connected regions of the voxel grid
+    (``local_clustering="grid"``): two cavities that a wall thinner than DBSCAN's 6 mm radius parts
+    (the thesis' clustering, ``"same"``, merges them) stay two, as in the renderer's truth."""
+    pts = _two_pockets(wall_mm, np.random.default_rng(int(np.random.SeedSequence().entropy % 2**32)))
+    # sor_alpha 3: the cloud has no points on the pockets' walls, and the default outlier removal
+    # drops the rim cells where the depth jumps by 12 mm, which the opening then grows over
+    kw = {"surface": "local", "roi": [-0.03, 0.03, -0.03, 0.03, 0.3, 0.5], "sor_alpha": 3.0}
+    two = GapDetector(**kw).detect(pts)
+    one = GapDetector(**kw, local_clustering="same").detect(pts)
+    assert len(two.gaps) == 2 and len(one.gaps) == 1, (two.gaps, one.gaps, two.skipped)
+    for g in two.gaps:
+        assert g.volume_cm3 == pytest.approx(14 * 14 * 12 * 1e-3, rel=0.15)
+    assert one.gaps[0].volume_cm3 == pytest.approx(sum(g.volume_cm3 for g in two.gaps), rel=0.1)
+    # a wall 1 mm thick is lost in the 5 mm median of the depth: one cavity either way (2.5 mm
+    # walls part them on 6 of 10 draws of the points, 3 mm on 39 of 40, 3.5 and 5 mm on 60 of 60)
+    assert len(GapDetector(**kw).detect(_two_pockets(1.0, np.random.default_rng(1))).gaps) == 1

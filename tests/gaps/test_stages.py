@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from reclaim.errors import InputError
-from reclaim.gaps.cluster import cluster_points
+from reclaim.gaps.cluster import cluster_points, grid_components
 from reclaim.gaps.denoise import statistical_outlier_mask, voxel_downsample
 from reclaim.gaps.roi import auto_roi, axis_spec, passthrough, table_roi
 from reclaim.gaps.threshold import depth_threshold, fit_surface
@@ -148,6 +148,41 @@ def test_clusterings_separate_two_blobs_and_mark_noise():
     assert cluster_points(np.zeros((0, 3))).shape == (0,)
     with pytest.raises(InputError, match="clustering"):
         cluster_points(pts, method="spectral")
+
+
+def _two_pockets(neck_cells: int, per_cell: int, rng: np.random.Generator) -> np.ndarray:
+    """Points (m) filling two 8 x 8 mm pockets on a 1 mm grid, joined by a neck 3 cells long."""
+    cells = [(i, j) for i in range(8) for j in range(8)] + [(i, j) for i in range(11, 19) for j in range(8)]
+    cells += [(i, j) for i in range(8, 11) for j in range(4, 4 + neck_cells)]
+    c = np.repeat(np.array(cells, np.float64), per_cell, axis=0)
+    return (c + rng.uniform(0.05, 0.95, c.shape)) * 1e-3
+
+
+def test_grid_regions_split_at_a_one_cell_neck_at_any_density():
+    rng = np.random.default_rng(11)
+    for per_cell in (1, 7):  # one voxel centroid per cell, or the raw points of a dense cloud
+        thin = _two_pockets(1, per_cell, rng)
+        lab = grid_components(thin, cell=0.001, min_points=10, origin=np.zeros(2))
+        left, right = lab[: 64 * per_cell], lab[64 * per_cell: 128 * per_cell]
+        assert len(set(left)) == 1 and len(set(right)) == 1 and left[0] != right[0] and left[0] >= 0, per_cell
+        # the neck's cells next to a pocket join it; its middle cell touches no core: noise
+        assert set(lab[128 * per_cell:]) == {left[0], right[0], -1}
+        # plain 8-connectivity (core_cells=1) and a neck two cells wide keep them one region
+        one = grid_components(thin, cell=0.001, min_points=10, core_cells=1, origin=np.zeros(2))
+        assert len(set(one)) == 1 and one[0] == 0
+        wide = grid_components(_two_pockets(2, per_cell, rng), cell=0.001, min_points=10, origin=np.zeros(2))
+        assert len(set(wide)) == 1 and wide[0] == 0
+    # DBSCAN with a radius near the cell size depends on the density: one point per cell has no
+    # core (8 neighbours within 1.5 mm < min_samples 10) and every point is noise
+    sparse = np.column_stack([_two_pockets(1, 1, rng), np.zeros(131)])
+    assert (cluster_points(sparse, method="dbscan", eps=0.0015, min_samples=10) == -1).all()
+    grid = cluster_points(sparse, method="grid", cell=0.001, min_samples=10, origin=np.zeros(2))
+    assert len(set(grid[:128].tolist())) == 2 and (grid[:128] >= 0).all()
+    # regions under min_points are dropped, and core_cells must lie in 1..9
+    assert (grid_components(thin[:5], cell=0.001, min_points=10) == -1).all()
+    assert grid_components(np.zeros((0, 2))).shape == (0,)
+    with pytest.raises(InputError, match="core_cells"):
+        grid_components(thin, core_cells=10)
 
 
 def test_corrected_hull_is_exact_on_a_box_and_skips_degenerate_clusters():

@@ -1,6 +1,6 @@
 """``reclaim gaps``: gap detection in a point cloud, and its evaluation.
 
-    reclaim gaps CLOUD [--roi x0,x1,y0,y1,z0,z1] [--clustering dbscan|hdbscan|kmeans]
+    reclaim gaps CLOUD [--roi x0,x1,y0,y1,z0,z1] [--clustering dbscan|hdbscan|kmeans|grid]
                        [--threshold otsu|minimum|li|yen|VALUE] [--depth-axis z|-z|...] [--json]
     reclaim gaps evaluate [PATH ...] [--synthetic N --seed S] [--json]
 
@@ -48,11 +48,17 @@ def _parse_threshold(text: str | None):
         raise InputError(f"--threshold: expected otsu, minimum, li, yen or a depth in metres, found {text!r}") from exc
 
 
+_CLUSTERING_HELP = ("dbscan, hdbscan, kmeans or grid, against either surface (default: DBSCAN against the rim "
+                    "plane, grid regions against the local surface)")
+
+
 def _config(config_file: Path | None, sets: list[str] | None, **fields):
     from ..config import load_config
 
     cfg = load_config(config_file, [f"gaps.{s}" for s in (sets or [])] or None).gaps
     upd = {k: v for k, v in fields.items() if v is not None}
+    if upd.get("clustering"):  # a clustering asked for by name is used against either surface
+        upd["local_clustering"] = "same"
     return cfg.with_overrides(upd, where="reclaim gaps") if upd else cfg
 
 
@@ -80,7 +86,7 @@ def detect_cmd(
     cloud: Annotated[Path, typer.Argument(help="point cloud: .ply, .pcd, .npy or .npz (metres)", show_default=False)],
     roi: Annotated[str | None, typer.Option("--roi", help="passthrough x0,x1,y0,y1,z0,z1 in metres "
                                             "(default: the device footprint, found automatically)")] = None,
-    clustering: Annotated[str | None, typer.Option("--clustering", help="dbscan, hdbscan or kmeans")] = None,
+    clustering: Annotated[str | None, typer.Option("--clustering", help=_CLUSTERING_HELP)] = None,
     threshold: Annotated[str | None, typer.Option(
         "--threshold", help="otsu, minimum, li, yen or a fixed depth-axis coordinate (m)")] = None,
     depth_axis: Annotated[str | None, typer.Option(
@@ -147,7 +153,7 @@ def evaluate_cmd(
     resolution: Annotated[str, typer.Option("--resolution", help="synthetic sensor: full (640x480) or half")] = "full",
     max_distance: Annotated[float | None, typer.Option(
         "--max-distance", help="match distance between centres (m; default 0.025)")] = None,
-    clustering: Annotated[str | None, typer.Option("--clustering", help="dbscan, hdbscan or kmeans")] = None,
+    clustering: Annotated[str | None, typer.Option("--clustering", help=_CLUSTERING_HELP)] = None,
     threshold: Annotated[str | None, typer.Option("--threshold", help="otsu, minimum, li, yen or a value")] = None,
     depth_axis: Annotated[str | None, typer.Option("--depth-axis", help="depth axis of the files (default z)")] = None,
     volume_method: Annotated[str | None, typer.Option("--volume-method", help="auto, integrated or hull")] = None,

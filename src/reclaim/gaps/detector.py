@@ -353,9 +353,11 @@ class GapDetector:
                 lap("cluster")
                 return finish(plane_too_deep=True, n_clusters=0)
         Wl = np.column_stack([W[gw, 0], W[gw, 1], cfg.cluster_depth_scale * dW[gw]])
-        lab_w = cluster_points(Wl, method=cfg.clustering, eps=cfg.dbscan_eps_m,
-                               min_samples=cfg.dbscan_min_samples,
-                               min_cluster_size=cfg.hdbscan_min_cluster_size, k=cfg.kmeans_k)
+        clustering = cfg.local_clustering if local and cfg.local_clustering != "same" else cfg.clustering
+        lab_w = cluster_points(Wl, method=clustering, eps=cfg.dbscan_eps_m, min_samples=cfg.dbscan_min_samples,
+                               min_cluster_size=cfg.hdbscan_min_cluster_size, k=cfg.kmeans_k,
+                               cell=cfg.voxel_size_m or cfg.grid_cell_m, core_cells=cfg.grid_core_cells,
+                               origin=L.min(axis=0) if cfg.voxel_size_m else None)
         vox_label = np.full(len(W), -1, dtype=np.int64)
         vox_label[gw] = lab_w
         skipped: list[SkippedCluster] = []
