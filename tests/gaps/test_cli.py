@@ -42,6 +42,14 @@ def test_json_output_has_center_volume_points_hull(app, cloud_file):
     assert r2.exit_code == 0 and len(json.loads(r2.output)) == len(sc.gaps)
 
 
+def test_a_clustering_named_on_the_command_line_is_used_against_either_surface():
+    from reclaim.commands.gaps import _config
+
+    assert _config(None, None).local_clustering == "grid"
+    cfg = _config(None, None, clustering="hdbscan")
+    assert cfg.clustering == "hdbscan" and cfg.local_clustering == "same"
+
+
 def test_table_output_and_options(app, cloud_file):
     sc, path = cloud_file
     r = CliRunner().invoke(app, ["gaps", str(path), "--threshold", "yen"])
