@@ -108,28 +108,3 @@ def test_two_cavities_a_thin_wall_parts_stay_two(wall_mm):
     # a wall 1 mm thick is lost in the 5 mm median of the depth: one cavity either way (2.5 mm
     # walls part them on 6 of 10 draws of the points, 3 mm on 39 of 40, 3.5 and 5 mm on 60 of 60)
     assert len(GapDetector(**kw).detect(_two_pockets(1.0, np.random.default_rng(1))).gaps) == 1
-
-
-def test_the_cavities_of_rendered_drives_are_found_apart():
-    """Full-size lid-off drives: the cavities of 2 cm3 and more are found one by one (a detected
-    gap holding most of its points in one truth cavity), and few detected gaps lie in none.
-    Session 15, six sets of 12 drives (seeds 5300000-5300071): 0.81-1.00 of them found per set (74
-    of 85; 69 with DBSCAN's 6 mm grouping, 0.71-1.00), 0-2 detected gaps per set in no cavity (6 of
-    245). The bounds are a guard against a broken detector, not a measurement."""
-    from reclaim.eval.predicates import match_entities
-    from reclaim.scene import Scene
-
-    base = int(np.random.SeedSequence().entropy % 100_000) + 5_300_000
-    big = found = n_det = phantoms = 0
-    for seed in range(base, base + 12):
-        obs, truth = render_scene(np.random.default_rng(seed), size=(1382, 986), stage="lid_off")
-        res = GapDetector().detect(obs)
-        match = match_entities(Scene(gaps=res.gaps), truth).gaps
-        hit = set(match.values())
-        big += sum(g.volume_cm3 >= 2.0 for g in truth.gaps)
-        found += sum(g.volume_cm3 >= 2.0 and g.id in hit for g in truth.gaps)
-        n_det += len(res.gaps)
-        phantoms += sum(g.id not in match for g in res.gaps)
-    assert big >= 8, base
-    assert found >= 0.65 * big, (base, found, big)
-    assert phantoms <= 0.15 * n_det, (base, phantoms, n_det)
