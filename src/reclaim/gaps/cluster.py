@@ -97,12 +97,12 @@ def grid_components(ab: np.ndarray, *, cell: float = 0.001, core_cells: int = 6,
     occ = np.zeros((int(h), int(w)), bool)
     occ[ij[:, 1], ij[:, 0]] = True
     block = np.ones((3, 3), bool)
-    core = occ
-    if core_cells > 1:
+    if core_cells > 1:  # cores connect; an occupied cell beside a core takes its label
         core = occ & (ndimage.correlate(occ.astype(np.uint8), block.astype(np.uint8), mode="constant") >= core_cells)
-    lab, n = ndimage.label(core, structure=block)
-    if core_cells > 1:
+        lab, n = ndimage.label(core, structure=block)
         lab = np.where(core, lab, np.where(occ, ndimage.grey_dilation(lab, footprint=block), 0))
+    else:
+        lab, n = ndimage.label(occ, structure=block)
     labels = lab[ij[:, 1], ij[:, 0]].astype(np.int64) - 1
     size = np.bincount(labels[labels >= 0], minlength=n)
     keep = size >= min_points
