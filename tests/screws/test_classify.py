@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import pytest
 
@@ -156,3 +158,42 @@ def test_training_takes_screws_of_unknown_type(tmp_path):
     p = clf.predict(images).screw_score
     assert p[labels == UNTYPED].mean() > p[labels == 0].mean() + 0.3
     assert m["detector_f1"] > 0.8
+
+
+def test_training_keeps_the_best_epoch_and_trains_the_blocks_asked_for(tmp_path):
+    """`keep_best` saves the epoch with the highest validation metric, not the last; `frozen_blocks=0`
+    trains the first blocks too, while the stem keeps its weights."""
+    pytest.importorskip("torch")
+    import torch
+
+    from reclaim.nn.weights import load_weights, shipped
+    from reclaim.screws.dataset import CropSet
+    from reclaim.screws.train import train_classifier
+
+    rng = np.random.default_rng()
+    n = 96
+    yy, xx = np.mgrid[:32, :32]
+    disc = (np.hypot(xx - 15.5, yy - 15.5) < rng.uniform(6, 10))[..., None]
+    labels = np.where(np.arange(n) % 2 == 0, 1, 0)
+    images = rng.integers(80, 120, (n, 32, 32, 3)).astype(np.uint8)
+    images[labels == 1] = np.where(disc, 220, images[labels == 1])
+    data = CropSet(images, labels, np.full(n, np.nan, np.float32), np.full((n, 3), np.nan, np.float32),
+                   np.arange(n).astype(object))
+    m = train_classifier(data, data, out=tmp_path / "b", size=32, epochs=3, frozen_epochs=0, batch=16,
+                         scale_dropout=0.0, init=shipped("screws"), progress=False, threads=1, lr=3e-3,
+                         frozen_blocks=0, keep_best="accuracy")
+    card = json.loads((tmp_path / "b" / "model.json").read_text())
+    hist = [h["val_accuracy"] for h in card["training"]["history"]]
+    assert len(hist) == 3 and m["accuracy"] == pytest.approx(max(hist))
+    assert card["training"]["selected"].startswith(f"epoch {int(np.argmax(hist)) + 1} of 3")
+    assert (tmp_path / "b" / "best.pt").is_file()
+    before, _ = load_weights(shipped("screws"))
+    after, _ = load_weights(tmp_path / "b" / "model.safetensors")
+    stem = [k for k in after if k.startswith("backbone.conv_stem")]
+    block0 = [k for k in after if k.startswith("backbone.blocks.0.") and k.endswith("weight")]
+    assert stem and block0
+    assert all(torch.equal(after[k].float(), before[k].float()) for k in stem)
+    assert any(not torch.equal(after[k].float(), before[k].float()) for k in block0)
+    with pytest.raises(Exception, match="keep_best"):
+        train_classifier(data, data, out=tmp_path / "c", size=32, epochs=1, frozen_epochs=0, batch=16,
+                         scale_dropout=0.0, init=shipped("screws"), progress=False, threads=1, keep_best="nope")

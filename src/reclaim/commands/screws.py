@@ -192,6 +192,11 @@ def train(
     init: Annotated[Path | None, typer.Option(help="start from these weights instead of ImageNet")] = None,
     threads: Annotated[int | None, typer.Option(help="torch threads")] = None,
     resume: Annotated[bool, typer.Option(help="resume from OUT/last.ckpt")] = True,
+    frozen_blocks: Annotated[int, typer.Option(
+        min=0, max=7, help="after the frozen epochs the backbone trains from this block on (0-6; the stem always "
+                           "keeps its weights)")] = 3,
+    keep_best: Annotated[str | None, typer.Option(help="save the epoch with the highest value of this validation "
+                                                       "metric (e.g. type_accuracy), not the last")] = None,
 ) -> None:
     """Train the screw classifier (screw/artefact + 12 head types) with the thesis' recipe, or with
     --types the fixed-scale head-type classifier.
@@ -230,7 +235,8 @@ def train(
         tr, va = allset[idx[k:]], allset[idx[:k]]
     m = train_classifier(tr, va, out=out, size=size, epochs=epochs, frozen_epochs=frozen_epochs, batch=batch,
                          lr=lr, seed=seed, threads=threads, resume=resume, init=init,
-                         window_mm=window_mm if types else None, scale_dropout=0.0 if types else 0.15)
+                         window_mm=window_mm if types else None, scale_dropout=0.0 if types else 0.15,
+                         frozen_blocks=frozen_blocks, keep_best=keep_best)
     typer.echo(f"validation: accuracy {m['accuracy']:.3f}, detector F1 {m['detector_f1']:.3f} at threshold "
                f"{m['threshold']:.2f}, type accuracy {m['type_accuracy']:.3f}, min class accuracy "
                f"{m['min_class_accuracy']:.3f}, macro F1 {m['macro_f1']:.3f}")
