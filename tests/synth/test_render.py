@@ -211,6 +211,29 @@ def test_gap_volume_matches_the_analytic_volume(shape):
     assert gaps[0].max_depth_m == pytest.approx((top - floor) * 1e-3, rel=1e-4)
 
 
+def test_the_corners_of_an_open_floor_are_not_cavities():
+    """A pocket wider than the closing disc is an open floor: the disc leaves (1 - pi/4) R^2 in each
+    of its four inside corners, as deep as the walls, and these slivers are not reported."""
+    canvas = _slab_canvas()
+    top, floor, R = 25.0, 3.0, 8.0
+    _slab(canvas, top, rect_mm(-25, -18, 25, 18), floor)
+    assert find_gaps(canvas.height, canvas.proj, closing_mm=R, min_volume_cm3=0.0) == []
+    corners = find_gaps(canvas.height, canvas.proj, closing_mm=R, min_volume_cm3=0.0, min_area_mm2=0.0)
+    assert len(corners) == 4
+    ppm = canvas.proj.px_per_mm(floor * 1e-3)
+    for g in corners:
+        x0, y0, x1, y1 = g.mask_box
+        deep = g.mask & (g.surface_m - canvas.height[y0:y1, x0:x1] > 2e-3)
+        area = deep.sum() / ppm ** 2  # the sliver, plus the closing grid's half-cell band along its arc
+        assert 0.8 < area / ((1 - math.pi / 4) * R ** 2) < 1.8
+        assert g.max_depth_m == pytest.approx((top - floor) * 1e-3, rel=0.02)
+    # a slot narrower than the disc is a cavity, however small its footprint
+    canvas = _slab_canvas()
+    _slab(canvas, top, rect_mm(-10, -1.5, 10, 1.5), floor)
+    (slot,) = find_gaps(canvas.height, canvas.proj, closing_mm=R)
+    assert slot.volume_m3 * 1e6 == pytest.approx(20 * 3 * 22 * 1e-3, rel=0.1)
+
+
 def test_gaps_in_a_rendered_scene_carry_their_points():
     r = _render(1, stage="lid_off", sensor_noise=False)
     assert len(r.truth.gaps) >= 1

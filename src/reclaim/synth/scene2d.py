@@ -310,14 +310,21 @@ class GapRegion:
 
 
 def find_gaps(height: np.ndarray, proj: Projector, *, closing_mm: float = 8.0, min_depth_mm: float = 2.0,
-              min_volume_cm3: float = 0.3, max_volume_cm3: float = 50.0, grid_mm: float = 0.5
-              ) -> list[GapRegion]:
+              min_volume_cm3: float = 0.3, max_volume_cm3: float = 50.0, grid_mm: float = 0.5,
+              min_area_mm2: float | None = None) -> list[GapRegion]:
     """The cavities of a height map: narrow enough that the surface closes over them.
 
     The surface over a cavity is the morphological closing of the height map with a disc of
     radius ``closing_mm`` (computed on a ``grid_mm`` grid); pixels more than ``min_depth_mm``
     below it form the cavities. Each cavity's volume is the sum over its pixels of the frustum
     volume between the surface and the floor (:func:`frustum_volume_m3`), at full resolution.
+
+    The disc cannot reach into the inside corners of a floor wider than itself: a right-angled
+    corner keeps (1 - pi/4) R^2 of floor under the closed surface (13.7 mm2 at R = 8 mm), a sliver
+    as deep as the walls around it, which is not a cavity but the corner of an open floor (a bay's
+    empty corner 22 mm deep holds 0.3 cm3 of it). Regions whose footprint (the pixels
+    ``min_depth_mm`` deep) covers less than ``min_area_mm2`` (None: twice that corner's area) are
+    dropped.
 
     Args:
         height: (H, W) float32 height above the table (m).
@@ -327,11 +334,13 @@ def find_gaps(height: np.ndarray, proj: Projector, *, closing_mm: float = 8.0, m
         min_volume_cm3: smallest cavity kept (cm3).
         max_volume_cm3: largest cavity kept (cm3).
         grid_mm: grid spacing of the closing.
+        min_area_mm2: smallest footprint kept (mm2); None: 2 (1 - pi/4) closing_mm^2.
 
     Returns:
         The cavities, largest first.
     """
     H, W = height.shape
+    min_area = 2.0 * (1.0 - math.pi / 4.0) * closing_mm ** 2 if min_area_mm2 is None else float(min_area_mm2)
     ppm = proj.px_per_mm(float(np.median(height)))
     f = max(1, int(round(grid_mm * ppm)))
     lw, lh = max(1, W // f), max(1, H // f)
@@ -369,6 +378,8 @@ def find_gaps(height: np.ndarray, proj: Projector, *, closing_mm: float = 8.0, m
         m = region & (d > np.float32(min_depth_mm * 1e-3))
         if not m.any():
             continue
+        if float(m.sum()) / proj.px_per_mm(float(np.median(hp[m]))) ** 2 < min_area:
+            continue  # the corner of an open floor that the disc does not reach
         # the cavity is the connected dip around the deep part: include its shallow rim pixels
         m = region & (d > 1e-6)
         vol = float(frustum_volume_m3(zc - surf[m], zc - hp[m], proj.fx, proj.fy).sum())
