@@ -194,6 +194,9 @@ def test_training_keeps_the_best_epoch_and_trains_the_blocks_asked_for(tmp_path)
     assert stem and block0
     assert all(torch.equal(after[k].float(), before[k].float()) for k in stem)
     assert any(not torch.equal(after[k].float(), before[k].float()) for k in block0)
-    with pytest.raises(Exception, match="keep_best"):
+    from reclaim.errors import InputError
+
+    with pytest.raises(InputError, match="keep_best 'nope'"):
         train_classifier(data, data, out=tmp_path / "c", size=32, epochs=1, frozen_epochs=0, batch=16,
                          scale_dropout=0.0, init=shipped("screws"), progress=False, threads=1, keep_best="nope")
+    assert not (tmp_path / "c" / "last.ckpt").exists()  # it failed before training

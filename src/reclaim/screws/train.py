@@ -226,16 +226,19 @@ def train_classifier(train: CropSet, val: CropSet, *, out: str | Path, size: int
         return ce + offset_weight * reg, {"ce": float(ce.detach()), "reg": float(reg.detach()), "acc": float(acc)}
 
     best_path = out / "best.pt"
-    best = torch.load(best_path, map_location="cpu", weights_only=False) if keep_best and resume and \
-        best_path.is_file() else None
+    best = None
+    if keep_best:  # an unknown metric fails now, not after the first epoch (the names from a tiny evaluation)
+        names = [k for k, v in evaluate_crops(ScrewClassifier(model, {"input": {"size": size}}), val[:2]).items()
+                 if isinstance(v, float)]
+        if keep_best not in names:
+            raise InputError(f"screw training: keep_best {keep_best!r} is not a validation metric ({', '.join(names)})")
+        if resume and best_path.is_file():
+            best = torch.load(best_path, map_location="cpu", weights_only=False)
 
     def evaluate(m, epoch):
         nonlocal best
         r = evaluate_crops(ScrewClassifier(m, {"input": {"size": size}}), val)
         if keep_best:
-            if keep_best not in r:
-                raise InputError(f"screw training: keep_best {keep_best!r} is not a validation metric "
-                                 f"({', '.join(k for k, v in r.items() if isinstance(v, float))})")
             if best is None or r[keep_best] > best["value"]:
                 best = {"value": float(r[keep_best]), "epoch": epoch + 1,
                         "model": {k: v.detach().clone() for k, v in m.state_dict().items()}}
