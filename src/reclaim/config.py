@@ -296,10 +296,23 @@ class GapConfig(BlockConfig):
     local_min_volume_cm3: float = Field(
         2.0, ge=0, description="local surface: smallest gap kept (inside corners the disc cannot reach make "
         "slivers of up to ~2 cm3)")
+    local_small_volume_cm3: float = Field(
+        0.3, ge=0, description="local surface: a gap between this and local_min_volume_cm3 is kept when its opening "
+        "is at least local_small_opening_cm2 (the renderer's truth keeps cavities from 0.3 cm3)")
+    local_small_opening_cm2: float = Field(
+        1.0, ge=0, description="local surface: the opening (cm2) a gap under local_min_volume_cm3 needs: the closing "
+        "disc's corner slivers, widened by wall shadows, open 0.1-0.75 cm2")
+    local_small_mean_depth_m: float = Field(
+        0.002, ge=0, description="local surface: and its volume over its opening (its mean depth, m) at least this "
+        "(the truth's cavities are 2 mm below the closed surface; a mirror platter's depth noise makes wide dips "
+        "1-1.5 mm deep on average)")
     local_max_volume_cm3: float = Field(
         150.0, gt=0, description="local surface: largest gap kept (the closing bridges only narrow cavities, so a "
         "large one is a long moat, e.g. around a platter, not the whole interior)")
     surface_band_m: float = Field(0.005, gt=0, description="width of the rim band that gives the surface plane (m)")
+    surface_near_share: float = Field(
+        0.2, gt=0, description="surface plane: refit from the band's nearer level when this share of the band lies "
+        "clearly above the first fit (a rim 2-3 mm wide, the floor inside it in the band); above 1 = off")
     roi_margin_m: float = Field(0.002, ge=0, description="automatic ROI: shrink the device footprint by this (m)")
     clustering: Literal["dbscan", "hdbscan", "kmeans", "grid"] = Field(
         "dbscan", description="clustering of gap points (the plane surface; the thesis' DBSCAN)")

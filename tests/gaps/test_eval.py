@@ -92,4 +92,7 @@ def test_evaluate_gaps_uses_the_clouds_depth_axis():
     sc = half_cloud(7303, frame="table")
     ev = evaluate_gaps([AnnotatedCloud.from_synthetic(sc)])
     assert ev.detection_rate == 1.0 and ev.precision == 1.0
-    assert len(detect_gaps(sc.points).gaps) == 0  # with the wrong axis the table looks like the device top
+    # with the wrong axis the table looks like the device top: what is found then is not the gaps
+    # (no gaps, or small dips of the inverted top; the truth's gap points are labels >= 1)
+    for g in detect_gaps(sc.points).gaps:
+        assert (sc.labels[g.point_indices] > 0).mean() < 0.5

@@ -108,3 +108,29 @@ def test_two_cavities_a_thin_wall_parts_stay_two(wall_mm):
     # a wall 1 mm thick is lost in the 5 mm median of the depth: one cavity either way (2.5 mm
     # walls part them on 6 of 10 draws of the points, 3 mm on 39 of 40, 3.5 and 5 mm on 60 of 60)
     assert len(GapDetector(**kw).detect(_two_pockets(1.0, np.random.default_rng(1))).gaps) == 1
+
+
+def _plate_with(hole_mm: tuple[float, float, float, float], depth_m: float, rng: np.random.Generator) -> np.ndarray:
+    """A 60 x 60 mm plate 0.4 m below the camera with one rectangular pocket (a0, a1, b0, b1 in mm)."""
+    ab = rng.uniform(0.0, 0.06, (57_600, 2))
+    a, b = ab[:, 0] * 1e3, ab[:, 1] * 1e3
+    a0, a1, b0, b1 = hole_mm
+    hole = (a >= a0) & (a < a1) & (b >= b0) & (b < b1)
+    return np.column_stack([ab - 0.03, np.where(hole, 0.400 + depth_m, 0.400)])
+
+
+def test_small_pockets_with_a_wide_opening_are_kept_and_narrow_slivers_are_not():
+    """Against the local surface a gap under ``local_min_volume_cm3`` (2 cm3) is kept from
+    ``local_small_volume_cm3`` (0.3) on when its opening is at least ``local_small_opening_cm2``
+    (1 cm2): a pocket between two parts, not one of the slivers the closing disc leaves in the
+    inside corners of an open floor (0.1-0.75 cm2 on rendered empty bays)."""
+    rng = np.random.default_rng(int(np.random.SeedSequence().entropy % 2**32))
+    kw = {"surface": "local", "roi": [-0.03, 0.03, -0.03, 0.03, 0.3, 0.5], "sor_alpha": 3.0}
+    pocket = _plate_with((20, 32, 25, 35), 0.008, rng)  # 12 x 10 mm, 8 mm deep: 0.96 cm3
+    res = GapDetector(**kw).detect(pocket)
+    assert len(res.gaps) == 1 and res.gaps[0].volume_cm3 == pytest.approx(0.96, rel=0.15), res.skipped
+    assert not GapDetector(**kw, local_small_volume_cm3=2.0).detect(pocket).gaps  # before: under 2 cm3
+    slot = _plate_with((20, 23, 22, 38), 0.016, rng)  # 3 x 16 mm, 16 mm deep: 0.77 cm3, 0.48 cm2 open
+    res = GapDetector(**kw).detect(slot)
+    assert not res.gaps and any("opening" in s.reason for s in res.skipped), res.skipped
+    assert len(GapDetector(**kw, local_small_opening_cm2=0.0).detect(slot).gaps) == 1

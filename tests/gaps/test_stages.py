@@ -114,6 +114,25 @@ def test_surface_plane_recovers_a_tilt():
     assert fit_surface(ab, d, level=False).slope_a == 0.0
 
 
+def test_surface_plane_is_the_rim_when_the_band_lies_mostly_on_the_floor_inside_it():
+    """A rim 2-3 mm wide holds a third of the 5 mm rim band; the rest is the floor 16 mm below.
+    The median of the band is the floor, and fitting there put nothing below the plane (a rendered
+    platter_out drive, seed [900000, 5], got no gaps). The plane is fitted again from the nearer
+    level when a fifth of the band or more stands clear above the first fit."""
+    rng = np.random.default_rng(int(np.random.SeedSequence().entropy % 2**32))
+    ab = rng.uniform(-0.07, 0.07, (6000, 2))
+    rim = rng.random(6000) < 0.33
+    d = np.where(rim, 0.480, 0.496) + 0.01 * ab[:, 0] + rng.normal(0, 3e-4, 6000)
+    pl = fit_surface(ab, d)
+    assert pl.level + pl.tilt(0.0, 0.0) == pytest.approx(0.480, abs=3e-4)
+    assert pl.slope_a == pytest.approx(0.01, abs=1e-3)
+    assert fit_surface(ab, d, near_share=1.5).level + pl.tilt(0.0, 0.0) == pytest.approx(0.496, abs=3e-4)
+    # a few points above the rim (screw heads, a connector: under a fifth) do not move it
+    d2 = np.where(rng.random(6000) < 0.1, d - 0.006, d)
+    d2[~rim] = d[~rim] - 0.016  # the same band without the floor: all rim
+    assert fit_surface(ab, d2).level + pl.tilt(0.0, 0.0) == pytest.approx(0.480, abs=3e-4)
+
+
 def test_threshold_methods_split_two_modes_and_refuse_one():
     rng = np.random.default_rng(4)
     two = np.concatenate([rng.normal(0.35, 3e-4, 20000), rng.normal(0.357, 5e-4, 2000)])

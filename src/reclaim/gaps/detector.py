@@ -21,6 +21,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import cv2
 import numpy as np
 
 from ..config import GapConfig
@@ -305,7 +306,8 @@ class GapDetector:
         if not band.any():
             warnings.append("no points left after outlier removal: no gaps")
             return finish()
-        plane = fit_surface(L[band, :2], L[band, 2], level=cfg.level_surface)
+        plane = fit_surface(L[band, :2], L[band, 2], level=cfg.level_surface,
+                            near_share=cfg.surface_near_share)
         if local:
             from .surface import LocalSurface
 
@@ -430,6 +432,21 @@ class GapDetector:
                 continue
             vmin = max(cfg.min_volume_cm3, cfg.local_min_volume_cm3) if local else cfg.min_volume_cm3
             vmax = max(cfg.max_volume_cm3, cfg.local_max_volume_cm3) if local else cfg.max_volume_cm3
+            if local and cfg.local_small_volume_cm3 <= vol_cm3 < vmin:
+                # a small pocket between parts is kept where its opening is wide; the disc's corner
+                # slivers (an open floor's inside corners, widened by wall shadows) open less
+                ol = opening_outline(integ.opening, integ.origin, integ.cell)
+                area_cm2 = abs(float(cv2.contourArea(ol.astype(np.float32)))) * 1e4 if len(ol) >= 3 else 0.0
+                mean_m = vol_cm3 / area_cm2 * 1e-2 if area_cm2 > 0 else 0.0
+                if area_cm2 >= cfg.local_small_opening_cm2 and mean_m >= cfg.local_small_mean_depth_m:
+                    vmin = max(cfg.min_volume_cm3, cfg.local_small_volume_cm3)
+                else:
+                    skipped.append(SkippedCluster(int(c), len(ci), f"volume {vol_cm3:.3g} cm3 under {vmin:g}, "
+                                                  f"opening {area_cm2:.2f} cm2 (>= {cfg.local_small_opening_cm2:g} "
+                                                  f"needed), mean depth {mean_m * 1e3:.1f} mm (>= "
+                                                  f"{cfg.local_small_mean_depth_m * 1e3:g} needed)",
+                                                  vol_cm3, tuple(center)))
+                    continue
             if not (vmin <= vol_cm3 <= vmax):
                 skipped.append(SkippedCluster(int(c), len(ci), f"volume {vol_cm3:.3g} cm3 outside "
                                               f"[{vmin:g}, {vmax:g}]",

@@ -54,7 +54,7 @@ class SurfacePlane:
 
 
 def fit_surface(ab: np.ndarray, depth: np.ndarray, *, level: bool = True, window_m: float = 0.003,
-                max_points: int = 20000, seed: int = 0) -> SurfacePlane:
+                max_points: int = 20000, seed: int = 0, near_share: float = 0.2) -> SurfacePlane:
     """Fit the surface plane to rim points (robust: window around the median, two trims).
 
     Args:
@@ -64,6 +64,10 @@ def fit_surface(ab: np.ndarray, depth: np.ndarray, *, level: bool = True, window
         window_m: first fit only uses points within this of the median depth (m).
         max_points: fit on at most this many points (a fixed random subset).
         seed: seed of that subset.
+        near_share: when at least this share of the points lies clearly above the fitted plane
+            (more than ``window_m`` and 5 noise sigmas nearer), the plane is fitted again from
+            them, and kept when it holds that share: the rim band of a drive whose rim is only
+            2-3 mm wide lies mostly on the floor inside it, and its median is the floor.
     """
     n = len(depth)
     if n == 0:
@@ -76,6 +80,21 @@ def fit_surface(ab: np.ndarray, depth: np.ndarray, *, level: bool = True, window
         mad = float(np.median(np.abs(depth - med))) * 1.4826
         return SurfacePlane(level=med, n_points=len(depth), noise=mad)
     a0, b0 = (float(v) for v in np.median(ab, axis=0))
+    plane = _fit_from(ab, depth, med, a0, b0, window_m)
+    # the band may lie mostly below a narrow rim (a floor seen just inside it): the rim is the
+    # nearest level holding a fair share of the band, so refit from there when one stands clear
+    res = depth - (plane.level + plane.tilt(ab[:, 0], ab[:, 1]))
+    above = res < -max(window_m, 5.0 * plane.noise)
+    if above.mean() >= near_share:
+        nearer = _fit_from(ab, depth, float(np.median(depth[above])), a0, b0, window_m)
+        if nearer.n_points >= near_share * len(depth):
+            plane = nearer
+    return plane
+
+
+def _fit_from(ab: np.ndarray, depth: np.ndarray, med: float, a0: float, b0: float,
+              window_m: float) -> SurfacePlane:
+    """The trimmed plane fit started from the points within ``window_m`` of ``med``."""
     sel = np.abs(depth - med) <= window_m
     coef = np.array([med, 0.0, 0.0])
     mad = 0.0
