@@ -101,6 +101,27 @@ def test_stages_show_their_parts():
     assert labels["empty_bay"] == {"bay"}
 
 
+def test_the_flex_cable_ends_under_its_connector_block():
+    """The flex cable runs from the arm into the black connector block in front of the head contacts'
+    bracket. Its end is cut slanted, and before session 17 one corner could lie on the bracket beyond
+    the block: a sliver a few pixels wide that no photo shows. The truth then had
+    ``next_to(fpc, head_contacts)`` that no segmenter could see (5 of 60 lid-off drives)."""
+    import cv2
+
+    base = int(np.random.SeedSequence().entropy % 100_000)
+    n = 0
+    for i in range(30):
+        _, truth = render_scene(np.random.default_rng([6_100_000, base, i]), "hdd", size=(691, 493),
+                                stage="lid_off", cloud=False)
+        parts = {c.label: c for c in truth.components}
+        if "fpc" not in parts or "head_contacts" not in parts:
+            continue
+        n += 1
+        far = cv2.distanceTransform((~parts["fpc"].mask).astype(np.uint8), cv2.DIST_L2, 3)
+        assert far[parts["head_contacts"].mask].min() > 3, (base, i)
+    assert n >= 20, base
+
+
 @pytest.mark.parametrize("seed", [31, 32, 33, 34])
 def test_every_screw_lies_on_the_part_it_fastens(seed):
     r = _render(seed, stage=["lid_on", "lid_off", "pcb_up", "platter_out"][seed % 4], sensor_noise=False)

@@ -857,6 +857,10 @@ def _internals(b, rng, stage, L, Wd, s, hs, rim_h, rim_w, floor_h, platter_h, pc
             fpc = b.part("fpc", "component", [_strip(a, z, rng.uniform(8, 13) * s, rng.uniform(10, 16) * s)], fpc_h,
                          "polyimide")
             if fpc is not None:
+                # the flex ends under the connector block: a slanted end's corner must not lie on the
+                # bracket beyond it (a sliver of flex on the head contacts, which no photo shows)
+                fpc.height[b.local_mask(fpc, [rect_mm(hx0 - 20 * s, hy0 - 0.5 * s, hx1 + 20 * s, hy1 + 20 * s)],
+                                        fpc_h)] = NEG
                 # copper traces along the flex
                 tr = np.zeros(fpc.height.shape, np.uint8)
                 pa, pz = np.array(b.px(a, fpc_h)), np.array(b.px(z, fpc_h))
