@@ -134,3 +134,25 @@ def test_small_pockets_with_a_wide_opening_are_kept_and_narrow_slivers_are_not()
     res = GapDetector(**kw).detect(slot)
     assert not res.gaps and any("opening" in s.reason for s in res.skipped), res.skipped
     assert len(GapDetector(**kw, local_small_opening_cm2=0.0).detect(slot).gaps) == 1
+
+
+def test_an_empty_bay_gives_fewer_gaps_from_its_wall_shadows():
+    """An emptied bay is a floor wider than the closing disc: no cavity but the truth's few small
+    pockets. The local surface still found gaps along its walls, where the camera does not see the
+    floor beside a wall: openings scattered in many pieces (a 2.3 cm3 one: 253 cells in 100 pieces,
+    the largest 52). A gap whose opening's largest piece holds under half of it is dropped
+    (``local_min_opening_piece``). Measured: 9 such gaps -> 1 on 12 drives (seed 910000), 0-5 left
+    per 8 drives on six more sets (18 of 48 drives' gaps in no cavity remain; about 5 per 8 before)."""
+    base = int(np.random.SeedSequence().entropy % 100_000)
+    with_rule = without = scattered = 0
+    for i in range(8):
+        obs, truth = render_scene(np.random.default_rng([6_200_000, base, i]), "hdd", size=(1382, 986),
+                                  stage="empty_bay")
+        t_idx = np.concatenate([g.point_indices for g in truth.gaps]) if truth.gaps else np.zeros(0, int)
+        res = GapDetector().detect(obs)
+        old = GapDetector(local_min_opening_piece=0.0).detect(obs)
+        with_rule += sum(1 for g in res.gaps if np.isin(g.point_indices, t_idx).mean() < 0.5)  # in no cavity
+        without += sum(1 for g in old.gaps if np.isin(g.point_indices, t_idx).mean() < 0.5)
+        scattered += sum(1 for s in res.skipped if "pieces" in s.reason)
+    assert with_rule <= without and with_rule <= 6, (base, with_rule, without)
+    assert scattered >= 1, base  # the rule is what drops them

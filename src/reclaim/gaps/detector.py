@@ -452,6 +452,16 @@ class GapDetector:
                                               f"[{vmin:g}, {vmax:g}]",
                                               vol_cm3, tuple(center)))
                 continue
+            if local and integ.opening.any():
+                n_pc, _, st, _ = cv2.connectedComponentsWithStats(integ.opening.astype(np.uint8), connectivity=8)
+                piece = float(st[1:, cv2.CC_STAT_AREA].max()) / float(integ.opening.sum())
+                if piece < cfg.local_min_opening_piece:
+                    # an opening scattered in many pieces: cells of wall shadow and noise beside an
+                    # open floor (an empty bay's walls), not a cavity
+                    skipped.append(SkippedCluster(int(c), len(ci), f"opening in {n_pc - 1} pieces, the largest "
+                                                  f"{piece:.0%} of it (< {cfg.local_min_opening_piece:.0%})",
+                                                  vol_cm3, tuple(center)))
+                    continue
             gap = self._gap(ci, Q, S, plane, ax, hull, integ, verts, center, vol_cm3, depth_m,
                             "hull" if use_hull else "integrated", P, R_idx, valid_idx)
             found.append((vol_cm3, gap))
