@@ -222,6 +222,10 @@ class ComponentConfig(BlockConfig):
         "model card's per-class mask_thresholds (chosen on validation renders), 0.5 for a class it does not list")
     internal_size: int = Field(576, ge=64, le=2048,
                                description="longest side the network sees (px); masks are pasted back at full res")
+    round_parts: list[str] = Field(
+        ["platter", "platters_clamp"], description="classes whose outline is a disc (an ellipse in the photo): their "
+        "mask pixels outside the ellipse fitted to the mask's outer rim are dropped (the upsampled 28x28 mask bleeds "
+        "a few pixels over the edge); [] = off")
     tile: bool = Field(False, description="also look at a 2x2 grid of overlapping tiles (small parts; ~5x slower)")
     max_detections: int = Field(100, gt=0, description="at most this many instances")
     weights: str | None = Field(None, description="weights file; None = shipped")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reclaim.components.segmenter import paste_masks
+from reclaim.components.segmenter import paste_masks, round_outline
 
 from .helpers import untrained_model_file
 
@@ -45,6 +45,36 @@ def test_paste_with_one_threshold_per_mask():
     assert lo.sum() > hi.sum() > 0
     assert np.array_equal(lo, paste_masks(probs[:1], boxes[:1], (300, 300), threshold=0.3)[0][0])
     assert np.array_equal(hi, paste_masks(probs[1:], boxes[1:], (300, 300), threshold=0.7)[0][0])
+
+
+def test_round_outline_cuts_the_bleed_of_a_disc_and_keeps_what_covers_it():
+    """A platter's pasted mask bleeds over its rim in places; it is a disc, so the pixels outside the
+    ellipse fitted to its outer rim go. Parts lying on it (an arm's bite) and the image border do not
+    bend the fit."""
+    import cv2
+
+    rng = np.random.default_rng(int(np.random.SeedSequence().entropy % 2**32))
+    H, W = 400, 500
+    cx, cy, r = 250 + rng.uniform(-5, 5), 200 + rng.uniform(-5, 5), 150 + rng.uniform(-5, 5)
+    yy, xx = np.mgrid[:H, :W]
+    disc = (xx - cx) ** 2 + ((yy - cy) / 0.95) ** 2 <= r ** 2  # a slightly oblique view: an ellipse
+    m = disc.copy()
+    m[190:205, int(cx + r) - 2:int(cx + r) + 9] = True  # bleed over the rim, next to another part
+    arm = np.zeros((H, W), np.uint8)
+    cv2.line(arm, (int(cx), int(cy)), (int(cx - r - 30), int(cy + 60)), 1, 24)
+    m &= ~arm.astype(bool)  # an arm lying across it, over its rim
+    out = round_outline(m, (0, 0), (H, W))
+    assert not out[190:205, int(cx + r) + 4:int(cx + r) + 9].any()  # the bleed is gone (1 px tolerance)
+    assert not (out & arm.astype(bool)).any()  # the arm's bite is not filled
+    assert np.count_nonzero(out ^ (disc & ~arm.astype(bool))) < 0.01 * disc.sum()  # the rest is the part
+    # cut by the image border: the border is not the rim, and the mask keeps its straight edge
+    crop = m[:, 150:]
+    out2 = round_outline(crop, (0, 0), (H, W - 150))
+    assert np.count_nonzero(crop & ~out2) < 0.02 * crop.sum()
+    # a mask the ellipse would cut by more than 5 % is left as it is (not a disc)
+    sq = np.zeros((100, 100), bool)
+    sq[10:90, 10:90] = True
+    assert np.array_equal(round_outline(sq, (0, 0), (100, 100)), sq)
 
 
 def test_mask_thresholds_come_from_the_card_unless_the_config_says(untrained):

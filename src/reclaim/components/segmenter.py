@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import ModelError, ShapeError
 from ..scene import Component, Entities
 
-__all__ = ["ComponentSegmenter", "Detections", "paste_masks", "load_model"]
+__all__ = ["ComponentSegmenter", "Detections", "paste_masks", "round_outline", "load_model"]
 
 
 class Detections(dict):
@@ -32,6 +32,59 @@ class Detections(dict):
     Keys: ``boxes`` (N, 4) float32 xyxy pixels, ``scores`` (N,), ``labels`` (N,) int64 0-based
     class indices, ``masks`` (N, H, W) bool.
     """
+
+
+def round_outline(mask: np.ndarray, offset: tuple[int, int] = (0, 0), size_hw: tuple[int, int] | None = None, *,
+                  max_cut: float = 0.05, tolerance_px: float = 1.0) -> np.ndarray:
+    """A round part's mask cut to the ellipse fitted to its outer rim.
+
+    A platter or a clamp is a disc, seen from above as an ellipse. Its pasted mask (28x28
+    probabilities resized to a box of several hundred pixels) bleeds a few pixels over the edge
+    in places, which puts it next to parts it does not touch. The rim is the mask's outline where
+    it runs along its convex hull (what covers the disc, an arm or a clamp, bites into the outline
+    away from the hull); the image border is left out. The mask is kept as it is when fewer than 20
+    rim points remain, when the rim does not lie on the ellipse (half its points more than 2 px
+    and 2 % of its size off: not a disc), or when the ellipse would cut more than ``max_cut`` of it.
+
+    Args:
+        mask: (h, w) bool crop of the mask.
+        offset: (x0, y0) of the crop in the image.
+        size_hw: the image's (H, W), to leave out the outline along the image border.
+        max_cut: largest share of the mask the ellipse may cut off.
+        tolerance_px: pixels within this of the ellipse stay (the fit's own error).
+    """
+    import cv2
+
+    if mask.size == 0 or np.count_nonzero(mask) < 50:
+        return mask
+    m8 = np.pad(mask.astype(np.uint8), 1)
+    contours, _ = cv2.findContours(m8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    pts = np.vstack(contours)[:, 0]
+    hull = np.zeros_like(m8)
+    cv2.fillConvexPoly(hull, cv2.convexHull(pts), 1)
+    inside = cv2.distanceTransform(hull, cv2.DIST_L2, 3)
+    rim = inside[pts[:, 1], pts[:, 0]] <= 1.5
+    if size_hw is not None:  # the outline along the image's border is the border, not the rim
+        H, W = size_hw
+        x, y = pts[:, 0] - 1 + offset[0], pts[:, 1] - 1 + offset[1]
+        rim &= (x > 0) & (y > 0) & (x < W - 1) & (y < H - 1)
+    if rim.sum() < 20:
+        return mask
+    (ex, ey), (ea, eb), angle = cv2.fitEllipse(pts[rim].astype(np.float32))
+    disc = np.zeros_like(m8)
+    cv2.ellipse(disc, ((ex, ey), (ea, eb), angle), 1, -1)
+    # a disc's rim lies on its ellipse: half its points within 2 px and 2 % of its size (a found
+    # platter's median is 1.3 % at most; a square's 5-6 %)
+    off = np.where(disc > 0, cv2.distanceTransform(disc, cv2.DIST_L2, 3),
+                   cv2.distanceTransform(1 - disc, cv2.DIST_L2, 3))[pts[rim, 1], pts[rim, 0]]
+    if np.median(off) > 2.0 + 0.02 * min(ea, eb):
+        return mask
+    grow = 2.0 * tolerance_px
+    disc[:] = 0
+    cv2.ellipse(disc, ((ex, ey), (ea + grow, eb + grow), angle), 1, -1)
+    out = mask & (disc[1:-1, 1:-1] > 0)
+    n = np.count_nonzero(mask)
+    return out if n - np.count_nonzero(out) <= max_cut * n else mask
 
 
 def paste_masks(probs: np.ndarray, boxes_xyxy: np.ndarray, size_hw: tuple[int, int], *,
@@ -200,6 +253,9 @@ class ComponentSegmenter:
             # cable) can keep a box of its own while its mask lies inside the first one's
             kept = _mask_nms(scores, labels, crops, cfg.score_threshold, cfg.max_detections)
             boxes, scores, labels, crops = boxes[kept], scores[kept], labels[kept], [crops[i] for i in kept]
+        round_ids = {i for i, c in enumerate(self.classes) if c in set(cfg.round_parts)}
+        crops = [(round_outline(c, xy, (H, W)), xy) if int(lb) in round_ids else (c, xy)
+                 for (c, xy), lb in zip(crops, labels, strict=True)]
         masks = np.zeros((len(crops), H, W), bool)
         for i, (c, (x0, y0)) in enumerate(crops):
             masks[i, y0:y0 + c.shape[0], x0:x0 + c.shape[1]] = c
