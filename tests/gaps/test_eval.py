@@ -92,7 +92,12 @@ def test_evaluate_gaps_uses_the_clouds_depth_axis():
     sc = half_cloud(7303, frame="table")
     ev = evaluate_gaps([AnnotatedCloud.from_synthetic(sc)])
     assert ev.detection_rate == 1.0 and ev.precision == 1.0
-    # with the wrong axis the table looks like the device top: what is found then is not the gaps
-    # (no gaps, or small dips of the inverted top; the truth's gap points are labels >= 1)
-    for g in detect_gaps(sc.points).gaps:
+    # with the wrong axis the table looks like the device top: the true gaps (labels >= 1) are not
+    # found, and what is found (small dips of the inverted top, if anything) is not them
+    wrong = detect_gaps(sc.points).gaps
+    hit = np.zeros(len(sc.labels), bool)
+    for g in wrong:
+        hit[g.point_indices] = True
         assert (sc.labels[g.point_indices] > 0).mean() < 0.5
+    for k in set(sc.labels[sc.labels > 0].tolist()):
+        assert hit[sc.labels == k].mean() < 0.5

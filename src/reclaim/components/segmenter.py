@@ -253,7 +253,8 @@ class ComponentSegmenter:
             # cable) can keep a box of its own while its mask lies inside the first one's
             kept = _mask_nms(scores, labels, crops, cfg.score_threshold, cfg.max_detections)
             boxes, scores, labels, crops = boxes[kept], scores[kept], labels[kept], [crops[i] for i in kept]
-        round_ids = {i for i, c in enumerate(self.classes) if c in set(cfg.round_parts)}
+        round_names = set(cfg.round_parts)
+        round_ids = {i for i, c in enumerate(self.classes) if c in round_names}
         crops = [(round_outline(c, xy, (H, W)), xy) if int(lb) in round_ids else (c, xy)
                  for (c, xy), lb in zip(crops, labels, strict=True)]
         masks = np.zeros((len(crops), H, W), bool)
