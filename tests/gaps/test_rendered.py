@@ -142,10 +142,11 @@ def test_an_empty_bay_gives_fewer_gaps_from_its_wall_shadows():
     floor beside a wall: openings scattered in many pieces (a 2.3 cm3 one: 253 cells in 100 pieces,
     the largest 52). A gap whose opening's largest piece holds under half of it is dropped
     (``local_min_opening_piece``). Measured: 9 such gaps -> 1 on 12 drives (seed 910000), 0-5 left
-    per 8 drives on six more sets (18 of 48 drives' gaps in no cavity remain; about 5 per 8 before)."""
+    per 8 drives on six more sets (18 of 48 drives' gaps in no cavity remain; about 5 per 8 before).
+    16 drives: on a draw of 8 (base 91382) the rule had nothing to drop."""
     base = int(np.random.SeedSequence().entropy % 100_000)
     with_rule = without = scattered = 0
-    for i in range(8):
+    for i in range(16):  # the rule acts on about one drive in three: none of 8 happened 1 time in 20
         obs, truth = render_scene(np.random.default_rng([6_200_000, base, i]), "hdd", size=(1382, 986),
                                   stage="empty_bay")
         t_idx = np.concatenate([g.point_indices for g in truth.gaps]) if truth.gaps else np.zeros(0, int)
@@ -154,5 +155,5 @@ def test_an_empty_bay_gives_fewer_gaps_from_its_wall_shadows():
         with_rule += sum(1 for g in res.gaps if np.isin(g.point_indices, t_idx).mean() < 0.5)  # in no cavity
         without += sum(1 for g in old.gaps if np.isin(g.point_indices, t_idx).mean() < 0.5)
         scattered += sum(1 for s in res.skipped if "pieces" in s.reason)
-    assert with_rule <= 6, (base, with_rule, without)
+    assert with_rule <= 12, (base, with_rule, without)  # 0-5 per 8 drives measured
     assert scattered >= 1, (base, with_rule, without)  # the rule is what drops them
