@@ -311,8 +311,9 @@ class GapConfig(BlockConfig):
         "(the truth's cavities are 2 mm below the closed surface; a mirror platter's depth noise makes wide dips "
         "1-1.5 mm deep on average)")
     local_min_opening_piece: float = Field(
-        0.5, ge=0, le=1, description="local surface: drop a gap whose opening's largest connected piece holds less than "
-        "this share of it (an opening scattered in pieces: wall shadows and noise beside an empty bay's walls)")
+        0.5, ge=0, le=1, description="local surface, grid regions: drop a gap whose opening's largest connected piece "
+        "holds less than this share of it (an opening scattered in pieces: wall shadows and noise beside an empty "
+        "bay's walls)")
     local_max_volume_cm3: float = Field(
         150.0, gt=0, description="local surface: largest gap kept (the closing bridges only narrow cavities, so a "
         "large one is a long moat, e.g. around a platter, not the whole interior)")

@@ -23,12 +23,12 @@ def detector():
 
 
 def test_shipped_model_on_fresh_drives(detector):
-    r = evaluate_synthetic(detector, _fresh_seeds(6))
+    r = evaluate_synthetic(detector, _fresh_seeds(10))  # 6 drives: AP50 0.667 once, a few screws each
     if r["screws"] == 0:
         pytest.skip("no visible screws in these renders")
     # measured on three sets of 20 drives: candidate recall 0.96-1.0, AP50 0.97-0.99, drive 1.0,
     # type 0.93-0.98 (the fixed-scale type classifier at each head's scale from the rendered depth),
-    # IoU 0.90-0.91; six drives vary more
+    # IoU 0.90-0.91; ten drives vary more
     assert r["candidate_recall"] >= 0.70
     assert r["ap50"] >= 0.70
     assert r["drive_accuracy"] >= 0.70

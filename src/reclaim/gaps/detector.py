@@ -452,12 +452,14 @@ class GapDetector:
                                               f"[{vmin:g}, {vmax:g}]",
                                               vol_cm3, tuple(center)))
                 continue
-            if local and integ.opening.any():
+            if local and clustering == "grid" and integ.opening.any():
+                # a grid region is one connected piece of the voxel grid, so its opening is one piece
+                # too; one scattered in many small pieces is cells of wall shadow and noise beside an
+                # open floor (an empty bay's walls), not a cavity. (DBSCAN's clusters may join pockets
+                # a wall parts, whose openings are then pieces of their own.)
                 n_pc, _, st, _ = cv2.connectedComponentsWithStats(integ.opening.astype(np.uint8), connectivity=8)
                 piece = float(st[1:, cv2.CC_STAT_AREA].max()) / float(integ.opening.sum())
                 if piece < cfg.local_min_opening_piece:
-                    # an opening scattered in many pieces: cells of wall shadow and noise beside an
-                    # open floor (an empty bay's walls), not a cavity
                     skipped.append(SkippedCluster(int(c), len(ci), f"opening in {n_pc - 1} pieces, the largest "
                                                   f"{piece:.0%} of it (< {cfg.local_min_opening_piece:.0%})",
                                                   vol_cm3, tuple(center)))
