@@ -202,6 +202,16 @@ class ScrewConfig(BlockConfig):
         "stand 10-30 mm up); a scale given by hand (--mm-per-px) is taken as the heads' own")
     refine_passes: int = Field(
         2, ge=1, le=4, description="classifier passes: later ones re-crop accepted screws on their refined circles")
+    classify_mm_per_px: float | None = Field(
+        None, ge=0, description="image scale (mm per px) the candidate classifier sees: a photo of a finer scale "
+        "(1.5 x finer or more) is shrunk by the whole factor nearest to the ratio for the candidate crops, as the "
+        "classifier was trained on crops of renders at 0.09-0.18 mm per px (at 4608 x 3288, 0.04, a sharp empty "
+        "hole's thread glints read as a screw's recess); head types are still read at the photo's own resolution; "
+        "None = the model card's input.mm_per_px, 0 = never")
+    rescore_from: float = Field(
+        0.05, ge=0, le=1, description="a candidate below the detector threshold that scores at least this is scored "
+        "again on its refined circle, and that score decides (a candidate circle off its head, e.g. Hough on a "
+        "clamp's pocket, gives a crop the classifier doubts); 1 = off")
     candidates: Literal["hough", "heatmap", "fused"] = Field(
         "fused", description="candidate source: Hough circles, the learned centre heatmap, or both (fused, the "
         "default; without heatmap weights in the install, Hough alone)")

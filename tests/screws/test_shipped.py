@@ -2,6 +2,7 @@
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 
@@ -52,6 +53,18 @@ def test_shipped_models_meet_the_synthetic_targets_on_eighty_fresh_drives(detect
     assert r["type_accuracy"] >= 0.97
     hough = ScrewDetector(ScrewConfig(candidates="hough"), heatmap=detector.heatmap)
     assert r["candidate_recall"] > evaluate_synthetic(hough, seeds)["candidate_recall"]
+
+
+@pytest.mark.slow
+def test_shipped_models_meet_the_synthetic_targets_at_the_thesis_camera_resolution(detector):
+    """The same targets on 80 fresh drives rendered at 4608 x 3288, the thesis' camera (~0.04 mm per
+    px; the candidate classifier sees them shrunk by 3, the head types are read at full resolution).
+    Session 18, validation sets 962000-79 and 963000-79: AP50 0.962 and 0.936 before the classify
+    view and the second look, 0.99 after; types 0.97-0.98 (~5 min)."""
+    r = evaluate_synthetic(detector, _fresh_seeds(80), size=(4608, 3288))
+    assert r["screws"] > 160
+    assert r["ap50"] >= 0.95
+    assert r["type_accuracy"] >= 0.97
 
 
 def test_cli_json_fields(tmp_path, capsys, detector):
@@ -219,3 +232,36 @@ def test_fused_candidates_are_hough_then_heatmap_whatever_the_threads(detector):
         np.testing.assert_allclose(g.center_xy, want.center_xy)
         np.testing.assert_allclose(g.radius, want.radius)
         assert list(g.source) == list(want.source)
+
+
+def test_a_finer_photo_is_resampled_for_the_candidate_classifier(detector):
+    """The candidate classifier was trained on crops of renders at 0.09-0.18 mm per px; a photo of a
+    finer scale (the thesis' 4608 x 3288 camera: ~0.04) is resampled to the card's scale for its
+    crops. The same drive enlarged three times over gives the same screws, at three times the
+    coordinates, and the same scores."""
+    from reclaim.synth.render import render
+
+    for seed in _fresh_seeds(10):  # a drive with screws to find (a lid_off draw may show none)
+        r = render(np.random.default_rng(seed), "hdd", stage="lid_off", cloud=False)
+        if sum(t.label == "screw" for t in r.truth.screws) >= 3:
+            break
+    rgb, mpp = r.observation.rgb, float(r.truth.metadata["mm_per_px_table"])
+    cm = detector.classify_mm_per_px
+    assert cm and 0.09 <= cm <= 0.18
+    view, f = detector.classify_view(rgb, mpp)
+    assert view is rgb and f == 1.0  # the scales it was trained at: the photo itself
+    assert detector.classify_view(rgb, None)[0] is rgb  # no scale: nothing to resample to
+    big = cv2.resize(rgb, None, fx=3, fy=3, interpolation=cv2.INTER_CUBIC)
+    view, f = detector.classify_view(big, mpp / 3)
+    k = round(cm / (mpp / 3))  # 2-6 for the renders' 0.09-0.18 mm per px
+    assert k >= 2 and f == 1 / k and view.shape[:2] == (big.shape[0] // k, big.shape[1] // k)
+    small = detector.detect(rgb, mm_per_px=mpp)
+    large = detector.detect(big, mm_per_px=mpp / 3)
+    truth = [t for t in r.truth.screws if t.label == "screw"]
+    assert len(small) >= 0.8 * len(truth) > 0
+    for s in small:
+        d = [np.hypot(g.center_xy[0] - (3 * s.center_xy[0] + 1), g.center_xy[1] - (3 * s.center_xy[1] + 1)) for g in large]
+        j = int(np.argmin(d))
+        assert d[j] < 0.3 * 3 * s.radius_px, "a screw of the photo is missing from the enlarged one"
+        assert abs(large[j].score - s.score) < 0.1
+        assert large[j].radius_px == pytest.approx(3 * s.radius_px, rel=0.15)

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
+import cv2
 import numpy as np
 
 from ..config import ScrewConfig
@@ -201,6 +202,10 @@ class ScrewDetector:
         if self.typer is not None and self.typer.window_mm is None:
             raise ModelError(f"{self.typer.path}: not a fixed-scale head-type classifier (its card has no "
                              "input.window_mm)")
+        cm = self.cfg.classify_mm_per_px
+        if cm is None:
+            cm = self.ensemble.members[0].card.get("input", {}).get("mm_per_px")
+        self.classify_mm_per_px = float(cm) if cm else None
         self.timings: dict[str, float] = {}
 
     @property
@@ -240,10 +245,32 @@ class ScrewDetector:
         sizes = {m.input_size for m in self.ensemble.members}
         return {s: crop_candidates(rgb, xy, r, size=s, margin=margin) for s in sizes}
 
-    def score(self, rgb: np.ndarray, cands: Candidates, *, mm_per_px: float | None = None) -> Prediction:
-        """One batched ensemble pass over the candidates' crops."""
+    def classify_view(self, rgb: np.ndarray, mm_per_px: float | None) -> tuple[np.ndarray, float]:
+        """The image the candidate classifier crops from and its size relative to ``rgb``.
+
+        ``rgb`` itself, or, when the scale is known and at least 1.5 x finer than
+        :attr:`classify_mm_per_px`, ``rgb`` shrunk by the whole factor ``k`` nearest to their ratio
+        (area filter; a whole factor is ~10 x faster than any other), so its crops look like those
+        the classifier was trained on.
+        """
+        cm = self.classify_mm_per_px
+        k = round(cm / mm_per_px) if cm and mm_per_px and mm_per_px > 0 else 1
+        if k < 2:
+            return rgb, 1.0
+        H, W = rgb.shape[:2]
+        h, w = max(1, H // k), max(1, W // k)
+        src = np.ascontiguousarray(rgb[:h * k, :w * k])
+        return cv2.resize(src, (w, h), interpolation=cv2.INTER_AREA), 1.0 / k
+
+    def score(self, rgb: np.ndarray, cands: Candidates, *, mm_per_px: float | None = None,
+              view: tuple[np.ndarray, float] | None = None) -> Prediction:
+        """One batched ensemble pass over the candidates' crops (from ``view``, default
+        :meth:`classify_view` of ``rgb``); offsets are in units of the candidates' radii.
+        """
+        img, f = view if view is not None else self.classify_view(rgb, mm_per_px)
         rmm = cands.radius * mm_per_px if mm_per_px else None
-        return self.ensemble.predict(self._crops(rgb, cands.center_xy, cands.radius), rmm)
+        xy = cands.center_xy if f == 1.0 else (cands.center_xy + 0.5) * f - 0.5
+        return self.ensemble.predict(self._crops(img, xy, cands.radius * f), rmm)
 
     def detect(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
                roi_xyxy: tuple[float, float, float, float] | None = None, keep_all: bool = False,
@@ -269,7 +296,8 @@ class ScrewDetector:
         if len(cands) == 0:
             self.timings = {"candidates": t1 - t0, "classify": 0.0}
             return Entities()
-        pred = self.score(rgb, cands, mm_per_px=mm_per_px)
+        view = self.classify_view(rgb, mm_per_px)
+        pred = self.score(rgb, cands, mm_per_px=mm_per_px, view=view)
         t2 = time.perf_counter()
         score = pred.screw_score
         types = pred.type_probs
@@ -277,6 +305,16 @@ class ScrewDetector:
         r = cands.radius
         xy = cands.center_xy + pred.offset[:, :2] * r[:, None]
         rr = r * np.exp(np.clip(pred.offset[:, 2], -0.7, 0.7))
+        if self.cfg.rescore_from < 1.0:
+            redo = np.flatnonzero((score < self.ensemble.threshold) & (score >= self.cfg.rescore_from))
+            if len(redo):
+                again = self.score(rgb, Candidates(xy[redo], rr[redo], score[redo], cands.source[redo]),
+                                   mm_per_px=mm_per_px, view=view)
+                score = score.copy()
+                score[redo] = again.screw_score
+                types[redo] = again.type_probs
+                xy[redo] = xy[redo] + again.offset[:, :2] * rr[redo, None]
+                rr[redo] = rr[redo] * np.exp(np.clip(again.offset[:, 2], -0.3, 0.3))
         is_screw = score >= self.ensemble.threshold
         if track is not None and len(track) and self.cfg.track_threshold < self.ensemble.threshold:
             tr = np.asarray(track, np.float64).reshape(-1, 3)
@@ -289,7 +327,8 @@ class ScrewDetector:
         for _ in range(max(0, self.cfg.refine_passes - 1)):
             if not len(acc):
                 break
-            again = self.score(rgb, Candidates(xy[acc], rr[acc], score[acc], cands.source[acc]), mm_per_px=mm_per_px)
+            again = self.score(rgb, Candidates(xy[acc], rr[acc], score[acc], cands.source[acc]), mm_per_px=mm_per_px,
+                               view=view)
             types[acc] = again.type_probs
             xy[acc] = xy[acc] + again.offset[:, :2] * rr[acc, None]
             rr[acc] = rr[acc] * np.exp(np.clip(again.offset[:, 2], -0.3, 0.3))
