@@ -153,6 +153,30 @@ def test_gap_outline_changes_and_faint_gaps_are_not_changes():
     assert kinds(out3) == [("removed", "gap_1")]
 
 
+def test_a_cavity_found_in_other_pieces_is_not_a_change():
+    """Sequence 7004's failed grasp: the same cloud's noise splits the bay's 13.5 cm3 floor cavity
+    into three pieces, 6.6, 5.1 and 2.2 cm3 (one matched, one new, one a small gap's partner
+    17 mm away). Pieces lying over the last look's cavities are neither added nor moved, and a
+    cavity now found as part of a bigger one is not removed."""
+    base, _, _ = drive_scene(80)
+    base = base.replace(wires=[])
+    whole = _gap("gap_0", 0.00, 0.00, 0.060, 0.020, 13.5)
+    small = _gap("gap_1", 0.07, 0.00, 0.010, 0.010, 0.6)  # beside it, under the faint limit
+    prev = base.replace(gaps=[whole, small])
+    pieces = [_gap("a", 0.000, 0.000, 0.025, 0.020, 6.6), _gap("b", 0.030, 0.000, 0.030, 0.020, 5.1),
+              _gap("c", 0.050, 0.005, 0.012, 0.010, 2.2)]
+    out = compare_scenes(prev, prev.replace(gaps=pieces))
+    assert kinds(out) == [("unchanged", "")]
+    # found whole again: not a removal of the pieces either
+    back = compare_scenes(prev.replace(gaps=pieces), prev.replace(gaps=[whole]))
+    assert kinds(back) == [("unchanged", "")]
+    # a cavity elsewhere is still new, and a cavity whose opening left every old one still moved
+    far = compare_scenes(prev, prev.replace(gaps=[whole, _gap("d", 0.00, 0.05, 0.03, 0.02, 8.0)]))
+    assert ("added", "gap_2") in kinds(far)
+    shifted = compare_scenes(prev, prev.replace(gaps=[_gap("e", 0.00, 0.025, 0.060, 0.020, 13.5)]))
+    assert ("moved", "gap_0") in kinds(shifted)
+
+
 def test_wire_found_shorter_is_the_same_wire():
     from reclaim.scene import Wire
 

@@ -97,6 +97,13 @@ def _opening_overlap(a: Entity, b: Entity, cell: float = 0.001) -> float:
     return _iou(masks[0], masks[1])[1]
 
 
+def _over_any(e: Entity, others: Entities, cfg: BookkeepingConfig) -> bool:
+    """Whether a gap's opening lies over one of ``others``' openings (a piece of a cavity that the
+    other look found whole, or the whole of one it found in pieces).
+    """
+    return any(_opening_overlap(e, o) >= cfg.same_overlap for o in others)
+
+
 def _match(prev: Entities, cur: Entities, cfg: BookkeepingConfig,
            prior_px: dict[int, np.ndarray] | None = None) -> list[tuple[int, int, dict[str, float]]]:
     """Pairs (i_prev, i_cur, measurements) of the same entity in two looks.
@@ -353,9 +360,10 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
                     moved = pe.id in part_shift
                 elif "host_shift_px" in meas:  # a screw that went with its part
                     moved = True
-                elif name == "gaps":  # a cavity whose opening still lies over its old one has not moved
+                elif name == "gaps":  # a cavity whose opening still lies over its old one, or over
+                    # another cavity of the last look (found in other pieces this time), has not moved
                     moved = meas.get("overlap", 0.0) < cfg.same_overlap and \
-                        meas.get("distance_m", 0.0) > cfg.gap_move_margin_m
+                        meas.get("distance_m", 0.0) > cfg.gap_move_margin_m and not _over_any(e, prev_list, cfg)
                 elif name == "wires" and meas.get("overlap", 0.0) >= cfg.same_overlap:
                     moved = False  # found longer or shorter, not moved
                 elif "distance_m" in meas:
@@ -372,7 +380,7 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
                 used.add(new_id)
                 if prev is not None and not _faint(e, cfg) and not (
                         name == "screws" and cfg.screw_needs_reveal and len(prev.components)
-                        and not _revealed(e, gone)):
+                        and not _revealed(e, gone)) and not (name == "gaps" and _over_any(e, prev_list, cfg)):
                     changes.append(Change(id="", change="added", entity=new_id, label=e.label))
             if e.id:
                 idmap[e.id] = new_id
@@ -380,7 +388,8 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
         if prev is not None:
             matched_prev = {i for i, _, _ in pairs}
             for i, pe in enumerate(prev_list):
-                if i not in matched_prev and not _faint(pe, cfg):
+                pieces = name == "gaps" and _over_any(pe, cur_list, cfg)  # found in other pieces now
+                if i not in matched_prev and not _faint(pe, cfg) and not pieces:
                     changes.append(Change(id="", change="removed", previous=pe.id, entity=pe.id, label=pe.label))
         new_lists[name] = Entities(out)
     if prev is not None and not changes:

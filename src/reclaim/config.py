@@ -393,7 +393,7 @@ class BookkeepingConfig(BlockConfig):
     reference_px: int | None = Field(REFERENCE_PX, gt=0, description="move_margin_px and max_match_px are pixels of an image with this longest side; other sizes scale them (None: pixels of the image itself)")
     max_match_m: float = Field(0.03, ge=0, description="the same in metres, for entities with 3-D centres only (gaps)")
     gap_move_margin_m: float = Field(0.01, ge=0, description="a gap moved if its centre shifted more (m; a cavity's outline, and so its centre, varies more between looks than a part's)")
-    same_overlap: float = Field(0.5, ge=0, le=1, description="two gaps whose openings, or two wires whose masks, overlap this much (share of the smaller) are the same one, not moved")
+    same_overlap: float = Field(0.5, ge=0, le=1, description="two gaps whose openings, or two wires whose masks, overlap this much (share of the smaller) are the same one, not moved; a gap whose opening overlaps one of the other look's this much is a piece of a cavity found in other pieces there, not added, removed or moved")
     gap_change_min_cm3: float = Field(5.0, ge=0, description="gaps smaller than this are not reported added or removed (a cavity near the detector's 2 cm3 cut-off comes and goes between looks)")
     stay_share: float = Field(0.9, ge=0, le=1, description="a part has not moved when this share of its view, both ways, is where it was or under a part above it")
     screw_needs_reveal: bool = Field(
