@@ -267,10 +267,16 @@ class ScrewDetector:
         """One batched ensemble pass over the candidates' crops (from ``view``, default
         :meth:`classify_view` of ``rgb``); offsets are in units of the candidates' radii.
         """
-        img, f = view if view is not None else self.classify_view(rgb, mm_per_px)
         rmm = cands.radius * mm_per_px if mm_per_px else None
-        xy = cands.center_xy if f == 1.0 else (cands.center_xy + 0.5) * f - 0.5
-        return self.ensemble.predict(self._crops(img, xy, cands.radius * f), rmm)
+        view = view if view is not None else self.classify_view(rgb, mm_per_px)
+        return self.ensemble.predict(self._view_crops(view, cands.center_xy, cands.radius), rmm)
+
+    def _view_crops(self, view: tuple[np.ndarray, float], xy: np.ndarray, r: np.ndarray) -> dict[int, np.ndarray]:
+        """:meth:`_crops` of circles given in the photo's pixels, from a :meth:`classify_view` of it."""
+        img, f = view
+        if f != 1.0:  # pixel centres: photo pixel i spans [i - .5, i + .5], i.e. [(i + .5) f - 1, (i + .5) f] there
+            xy, r = (np.asarray(xy, np.float64) + 0.5) * f - 0.5, np.asarray(r, np.float64) * f
+        return self._crops(img, xy, r)
 
     def detect(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
                roi_xyxy: tuple[float, float, float, float] | None = None, keep_all: bool = False,
@@ -299,22 +305,26 @@ class ScrewDetector:
         view = self.classify_view(rgb, mm_per_px)
         pred = self.score(rgb, cands, mm_per_px=mm_per_px, view=view)
         t2 = time.perf_counter()
-        score = pred.screw_score
+        score = pred.screw_score.copy()
         types = pred.type_probs
         # refine each circle by the regression
         r = cands.radius
         xy = cands.center_xy + pred.offset[:, :2] * r[:, None]
         rr = r * np.exp(np.clip(pred.offset[:, 2], -0.7, 0.7))
-        if self.cfg.rescore_from < 1.0:
-            redo = np.flatnonzero((score < self.ensemble.threshold) & (score >= self.cfg.rescore_from))
-            if len(redo):
-                again = self.score(rgb, Candidates(xy[redo], rr[redo], score[redo], cands.source[redo]),
-                                   mm_per_px=mm_per_px, view=view)
-                score = score.copy()
-                score[redo] = again.screw_score
-                types[redo] = again.type_probs
-                xy[redo] = xy[redo] + again.offset[:, :2] * rr[redo, None]
-                rr[redo] = rr[redo] * np.exp(np.clip(again.offset[:, 2], -0.3, 0.3))
+
+        def look_again(idx: np.ndarray) -> Prediction:
+            """Crop ``idx`` again on their refined circles: new types, circles moved once more."""
+            again = self.score(rgb, Candidates(xy[idx], rr[idx], score[idx], cands.source[idx]),
+                               mm_per_px=mm_per_px, view=view)
+            types[idx] = again.type_probs
+            xy[idx] = xy[idx] + again.offset[:, :2] * rr[idx, None]
+            rr[idx] = rr[idx] * np.exp(np.clip(again.offset[:, 2], -0.3, 0.3))
+            return again
+
+        # a doubtful candidate is scored again on its refined circle (its first crop may be off the head)
+        redo = np.flatnonzero((score < self.ensemble.threshold) & (score >= self.cfg.rescore_from))
+        if self.cfg.rescore_from < 1.0 and len(redo):
+            score[redo] = look_again(redo).screw_score
         is_screw = score >= self.ensemble.threshold
         if track is not None and len(track) and self.cfg.track_threshold < self.ensemble.threshold:
             tr = np.asarray(track, np.float64).reshape(-1, 3)
@@ -327,11 +337,7 @@ class ScrewDetector:
         for _ in range(max(0, self.cfg.refine_passes - 1)):
             if not len(acc):
                 break
-            again = self.score(rgb, Candidates(xy[acc], rr[acc], score[acc], cands.source[acc]), mm_per_px=mm_per_px,
-                               view=view)
-            types[acc] = again.type_probs
-            xy[acc] = xy[acc] + again.offset[:, :2] * rr[acc, None]
-            rr[acc] = rr[acc] * np.exp(np.clip(again.offset[:, 2], -0.3, 0.3))
+            look_again(acc)
         typer = self.typer if mm_per_px else None
         # each head's own scale where its depth is known (a lid screw stands ~3 cm nearer the camera
         # than the table the calibration's scale is for)
@@ -344,13 +350,13 @@ class ScrewDetector:
         views = self.cfg.type_views
         if len(acc) and (typer is not None or views > 1):
             sc = scale[acc] if mm_per_px else None
-            base = self._head_types(rgb, xy[acc], rr[acc], sc, 1, typer) if typer is not None else types[acc]
+            base = self._head_types(rgb, xy[acc], rr[acc], sc, 1, typer, view) if typer is not None else types[acc]
             if views > 1:  # the heads read with less confidence: again, averaged over turned copies
                 unsure = np.flatnonzero(base.max(axis=1) < self.cfg.type_views_below)
                 if len(unsure):
                     base = base.copy()
                     base[unsure] = self._head_types(rgb, xy[acc][unsure], rr[acc][unsure],
-                                                    sc[unsure] if sc is not None else None, views, typer)
+                                                    sc[unsure] if sc is not None else None, views, typer, view)
             types[acc] = base
         sel = acc
         keep = sel[nms_circles(xy[sel], rr[sel], score[sel])] if len(sel) else sel
@@ -373,10 +379,10 @@ class ScrewDetector:
         return Entities(out)
 
     def _head_types(self, rgb: np.ndarray, xy: np.ndarray, rr: np.ndarray, mm_per_px: float | np.ndarray | None,
-                    views: int, typer: ScrewClassifier | None) -> np.ndarray:
-        """Head-type probabilities of refined circles: by the fixed-scale ``typer`` (or the ensemble
-        when None), averaged over ``views`` turned/mirrored copies of each crop (one batch);
-        ``mm_per_px`` is the image's scale or one per circle.
+                    views: int, typer: ScrewClassifier | None, view: tuple[np.ndarray, float]) -> np.ndarray:
+        """Head-type probabilities of refined circles: by the fixed-scale ``typer`` from ``rgb`` (or
+        the ensemble, from its ``view`` of it, when None), averaged over ``views`` turned/mirrored
+        copies of each crop (one batch); ``mm_per_px`` is the image's scale or one per circle.
         """
         n = len(xy)
         tf = [(k % 4, k >= 4) for k in range(views)]
@@ -391,7 +397,7 @@ class ScrewDetector:
         if typer is not None:
             p = typer.predict(turned(typer.crops(rgb, xy, rr, mm_per_px)), rmm)
         else:
-            p = self.ensemble.predict({s: turned(c) for s, c in self._crops(rgb, xy, rr).items()}, rmm)
+            p = self.ensemble.predict({s: turned(c) for s, c in self._view_crops(view, xy, rr).items()}, rmm)
         return p.type_probs.reshape(views, n, -1).mean(axis=0)
 
     def run(self, obs: Observation, cloud_obs: Observation | None = None, *, track: np.ndarray | None = None
