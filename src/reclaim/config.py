@@ -160,7 +160,7 @@ class ScrewConfig(BlockConfig):
     roi_xyxy: list[float] | None = Field(None, description="device region [x0, y0, x1, y1] px; None = whole image")
     auto_roi: bool = Field(
         False, description="find the device region automatically when roi_xyxy is None (off by default: on "
-        "renders it cut screws off in 1 drive of 4 while removing 1 candidate per image)")
+        "renders it cuts screws off in 1 drive of 25)")
     weights: list[str] | None = Field(
         None, description="weights files of the classifier ensemble's members; None = the shipped model")
     ensemble_weights: list[float] | None = Field(

@@ -110,8 +110,8 @@ def test_device_roi_covers_the_rendered_screws():
         total += len(screws)
         kept += sum(x0 <= s.center_xy[0] <= x1 and y0 <= s.center_xy[1] <= y1 for s in screws)
         whole += (x1 - x0) * (y1 - y0) >= 0.99 * 691 * 493
-    # measured on 60 drives (seeds 70000-70059): 5 screws outside the region, 6 drives whole-photo;
-    # one draw of 12 drives in CI had 5 of 45 outside
+    # measured on 204 drives (seeds 70000-59, 72806-29, 76000-59, 78000-59): 11 of 805 screws
+    # outside the region, 29 drives whole-photo; the largest blob alone lost 12 of 71 on 72806-29
     assert kept >= 0.85 * total, (base, kept, total)
     assert whole <= 9, (base, whole)
 

@@ -88,31 +88,38 @@ def _grey(rgb: np.ndarray) -> np.ndarray:
 
 
 def device_roi(rgb: np.ndarray, *, pad: float = 0.02) -> tuple[int, int, int, int]:
-    """The device's region [x0, y0, x1, y1): the largest blob unlike the image border.
+    """The device's region [x0, y0, x1, y1): the box round everything unlike the image border.
 
-    The border's median Lab colour is the background; pixels further from it than an Otsu
-    threshold, closed morphologically, form blobs, and the largest one's box (padded by ``pad`` of
-    the image size) is the device. Falls back to the whole image when nothing stands out.
+    The border's pixels (Lab, lightly blurred) are the background: their median and the
+    covariance of those within 2.5 robust deviations of it. Pixels whose Mahalanobis distance from
+    that model lies above an Otsu threshold, opened and closed morphologically, form blobs; the box
+    round every blob of 1% of the image or more (padded by ``pad`` of the image size) is the
+    device, whose frame, bay and parts often fall apart into several blobs. Falls back to the whole
+    image when no blob reaches 5%.
     """
     H, W = rgb.shape[:2]
     s = min(1.0, 512.0 / max(H, W))
     small = cv2.resize(rgb, (max(8, round(W * s)), max(8, round(H * s))), interpolation=cv2.INTER_AREA)
-    lab = cv2.cvtColor(np.ascontiguousarray(small[..., :3]), cv2.COLOR_RGB2LAB).astype(np.float32)
+    small = cv2.GaussianBlur(np.ascontiguousarray(small[..., :3]), (0, 0), 2.0)
+    lab = cv2.cvtColor(small, cv2.COLOR_RGB2LAB).astype(np.float32)
     b = max(2, int(0.02 * min(small.shape[:2])))
     border = np.concatenate([lab[:b].reshape(-1, 3), lab[-b:].reshape(-1, 3),
                              lab[:, :b].reshape(-1, 3), lab[:, -b:].reshape(-1, 3)])
-    dist = np.linalg.norm(lab - np.median(border, axis=0), axis=2)
-    d8 = cv2.normalize(dist, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    med = np.median(border, axis=0)
+    spread = 1.4826 * np.median(np.abs(border - med), axis=0) + 1.0
+    core = border[(np.abs(border - med) <= 2.5 * spread).all(axis=1)]  # the table, not the device on it
+    cov = (np.cov(core.T) if len(core) > 3 else np.diag(spread ** 2)) + 4.0 * np.eye(3)
+    d = lab.reshape(-1, 3) - med
+    dist = np.sqrt(np.einsum("ij,jk,ik->i", d, np.linalg.inv(cov), d)).reshape(lab.shape[:2])
+    d8 = np.clip(dist * (255.0 / max(float(np.percentile(dist, 99)), 1e-6)), 0, 255).astype(np.uint8)
     _, fg = cv2.threshold(d8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
-    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, k)
-    n, _, stats, _ = cv2.connectedComponentsWithStats(fg)
-    if n <= 1:
+    fg = cv2.morphologyEx(fg, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5)))
+    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9)))
+    blobs, _ = cv2.findContours(fg, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    areas = [cv2.contourArea(c) for c in blobs]
+    if not blobs or max(areas) < 0.05 * fg.size:
         return 0, 0, W, H
-    i = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    x, y, w, h, area = stats[i]
-    if area < 0.05 * fg.size:
-        return 0, 0, W, H
+    x, y, w, h = cv2.boundingRect(np.concatenate([c for c, a in zip(blobs, areas, strict=True) if a >= 0.01 * fg.size]))
     px, py = pad * W, pad * H
     return (max(0, int((x / s) - px)), max(0, int((y / s) - py)),
             min(W, int(math.ceil((x + w) / s + px))), min(H, int(math.ceil((y + h) / s + py))))
