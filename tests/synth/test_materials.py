@@ -66,3 +66,62 @@ def test_automatic_exposure_keeps_the_highlights():
     normal = np.full((200, 300, 3), 0.5, np.float32)
     a = camera_effects(rng, normal.copy(), light=light, noise=0.0, blur_px=0.0, vignette=0.0, jpeg_quality=None)
     assert abs(float(a.mean()) - 0.5 * 255) < 2
+
+
+def test_a_cavitys_floor_is_darker_near_its_walls_than_in_the_open():
+    """The wider ambient occlusion: a floor 20 mm down in a 60 mm wide well is darker next to
+    its wall than at the well's centre and than the same floor with no walls."""
+    height = _flat(z_m=0.005)
+    height[:, :] = 0.025
+    height[60:240, 30:390] = 0.005  # a well, 180 x 360 px = 30 x 60 mm
+    light = Lighting(elevation_rad=math.radians(88.0), intensity=0.8, spot_radius=50.0, shadow_strength=0.0)
+    rad = _shade(height, light=light).mean(axis=2)
+    open_floor = _shade(_flat(), light=light).mean(axis=2)
+    near_wall, centre = rad[150, 36], rad[150, 210]
+    assert near_wall < 0.85 * centre
+    assert near_wall < 0.85 * open_floor[150, 36]
+
+
+def test_side_rng_draws_nothing_from_its_parent_and_follows_its_state():
+    from reclaim.synth.materials import side_rng
+
+    a, b = np.random.default_rng(5), np.random.default_rng(5)
+    x = side_rng(a, 1).random(4)
+    assert np.array_equal(a.random(3), b.random(3))  # the parent's stream is untouched
+    assert np.array_equal(x, side_rng(np.random.default_rng(5), 1).random(4))
+    assert not np.array_equal(x, side_rng(np.random.default_rng(5), 2).random(4))
+    assert not np.array_equal(x, side_rng(a, 1).random(4))  # another state, another stream
+
+
+def test_wear_marks_a_part_lightly_and_the_same_way_for_the_same_seed():
+    from reclaim.synth.materials import material_patch, wear
+
+    def worn(seed, amount=1.0):
+        albedo, gloss, mirror = material_patch(np.random.default_rng(0), "milled_aluminium", 300, 400, px_per_mm=PPM)
+        before = albedo.copy()
+        wear(np.random.default_rng(seed), albedo, gloss, mirror, name="milled_aluminium", px_per_mm=PPM,
+             amount=amount)
+        return before, albedo, gloss, mirror
+
+    before, albedo, gloss, mirror = worn(1)
+    changed = np.abs(albedo - before).max(axis=2) > 0.01
+    assert 0.01 < changed.mean() < 0.6  # scratches, dust and smudges, not a repaint
+    assert np.abs(albedo - before).mean() < 0.02
+    assert gloss.max() <= 0.5 + 1e-6 and mirror.max() <= 0.22 + 1e-6  # marks only take shine away
+    assert np.array_equal(albedo, worn(1)[1])
+    assert not np.array_equal(albedo, worn(2)[1])
+    b0, a0, _, _ = worn(1, amount=0.0)
+    assert np.array_equal(a0, b0)
+
+
+def test_flycut_marks_are_arcs_of_the_cutter_not_straight_bands():
+    """Along a line across the feed, the pass boundaries of a fly-cut face bend: each band's
+    edge is an arc of the cutter's circle, so it meets different rows at different columns."""
+    from reclaim.synth.materials import flycut
+
+    t = flycut(np.random.default_rng(3), 400, 600, px_per_mm=PPM, angle_rad=0.0)
+    assert abs(float(t.mean())) < 0.2 and abs(float(t.std()) - 1.0) < 1e-3
+    jumps = np.abs(np.diff(t, axis=1)) > 0.8  # the edges between passes
+    cols = [np.nonzero(jumps[r])[0] for r in (150, 200, 250)]
+    assert all(len(c) for c in cols)
+    assert not (np.array_equal(cols[0], cols[1]) and np.array_equal(cols[1], cols[2]))

@@ -558,8 +558,15 @@ def _front(b: _Builder, rng: np.random.Generator, c: _Card, mask: str, *, shroud
         die.mirror[:] = 0.35
         if not shroud:  # thermal paste residue
             n = value_noise(rng, *die.height.shape, cell=max(2.0, 3.0 * b.c.proj.px_per_mm(pk_h * 1e-3)), octaves=3)
-            paste = n > rng.uniform(-0.6, 0.9)
+            t = rng.uniform(-0.6, 0.9)
+            paste = n > t
+            bare = die.albedo.copy()
             _paint(die, paste, (0.58, 0.58, 0.57), gloss=0.35, mirror=0.02, tone=0.03, rng=rng)
+            # a smeared layer: thin (the die shows through) towards its edge, thicker and lighter inside
+            a = np.clip((n - np.float32(t)) / np.float32(0.5) + 0.5, 0, 1)[..., None]
+            shade_ = (0.94 + 0.08 * np.clip(n - t, 0, 1))[..., None]
+            thick = np.where(paste[..., None], die.albedo, np.float32(0.58)) * shade_
+            die.albedo = (bare * (1 - a) + thick * a).astype(np.float32)
         b.merge(b.add(die), i_pk)
     # memory chips
     pad = rng.random() < 0.5 and not shroud

@@ -18,7 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .materials import _tint, material_patch, value_noise
+from .materials import _tint, material_patch, side_rng, value_noise, wear
 from .scene2d import NEG, Canvas, Layer, circle_mm, copy_where, rect_mm
 from .screwheads import HEAD_TYPE_NAMES, HEAD_TYPES, apply_host_artefact, artefact_layer, screw_layer
 
@@ -140,6 +140,7 @@ class _Builder:
             cxy = (u[0] - x0, u[1] - y0)
         albedo, gloss, mirror = material_patch(self.rng, material, hh, ww, px_per_mm=ppm,
                                                angle_rad=self.angle(brush_local), center_xy=cxy, color=color)
+        wear(side_rng(self.rng, 2), albedo, gloss, mirror, name=material, px_per_mm=ppm)
         height = np.where(m, np.float32(h_m), NEG)  # float32
         return Layer(self.name(label) if label else self.name(kind), label, kind, x0, y0, height, albedo, gloss,
                      mirror, {"h_mm": h_mm, "material": material})
@@ -578,6 +579,14 @@ def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = N
                  brush_local=0.0)
     assert bay is not None
     if not flipped:
+        # the rim's top is face-milled (a generator of its own: the seed's layout stays as it was)
+        srng = side_rng(rng, 1)
+        if srng.random() < 0.9:
+            ppm = canvas.proj.px_per_mm(rim_h * 1e-3)
+            bay.albedo, bay.gloss, bay.mirror = material_patch(
+                srng, "milled_aluminium", *bay.height.shape, px_per_mm=ppm,
+                angle_rad=b.angle(float(srng.choice([0.0, math.pi / 2]))))
+            wear(srng, bay.albedo, bay.gloss, bay.mirror, name="milled_aluminium", px_per_mm=ppm)
         cav = b.local_mask(bay, [cav_circle], rim_h) | b.local_mask(bay, [act], rim_h)
         rho = b.local_rho(bay, pc, rim_h)
         floor = np.full(rho.shape, floor_h, np.float32)
@@ -585,8 +594,12 @@ def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = N
         floor = np.where(rho < 14 * s, floor_h + 1.5 * hs, floor)
         bay.height = np.where(cav & np.isfinite(bay.height), floor * 1e-3, bay.height).astype(np.float32)
         # dark coating on the floor and the inside of the casting
-        fl_alb, fl_g, fl_m = material_patch(rng, "dark_coating" if rng.random() < 0.75 else "cast_aluminium",
-                                            *bay.height.shape, px_per_mm=canvas.proj.px_per_mm(floor_h * 1e-3))
+        fl_name = "dark_coating" if rng.random() < 0.75 else "cast_aluminium"
+        fl_ppm = canvas.proj.px_per_mm(floor_h * 1e-3)
+        fl_alb, fl_g, fl_m = material_patch(rng, fl_name, *bay.height.shape, px_per_mm=fl_ppm)
+        if fl_name == "cast_aluminium":  # an unmachined casting is duller than the milled rim
+            fl_alb *= np.float32(srng.uniform(0.72, 0.9))
+        wear(srng, fl_alb, fl_g, fl_m, name=fl_name, px_per_mm=fl_ppm)
         for have, new in ((bay.albedo, fl_alb), (bay.gloss, fl_g), (bay.mirror, fl_m)):
             copy_where(have, new, cav)
         b.scratches(bay, int(rng.integers(10, 60)), strength=0.15,

@@ -35,6 +35,9 @@ __all__ = [
     "streaks",
     "rings",
     "material_patch",
+    "wear",
+    "side_rng",
+    "flycut",
     "background",
     "room_environment",
     "kelvin_to_rgb",
@@ -100,6 +103,49 @@ def value_noise(rng: np.random.Generator, h: int, w: int, *, cell: float, octave
     return np.ascontiguousarray(out)
 
 
+def side_rng(rng: np.random.Generator, tag: int) -> np.random.Generator:
+    """A generator seeded from ``rng``'s state and ``tag`` without drawing from ``rng``.
+
+    For appearance details added after a scene's layout was fixed: they vary with the seed, and a
+    seed still gives the same parts, screws and gaps as before they were added.
+    """
+    st = rng.bit_generator.state["state"]
+    words = st["state"] if isinstance(st, dict) else st
+    return np.random.default_rng(np.random.SeedSequence([int(words) & (2 ** 64 - 1), int(words) >> 64, tag]))
+
+
+def flycut(rng: np.random.Generator, h: int, w: int, *, px_per_mm: float, angle_rad: float = 0.0) -> np.ndarray:
+    """Fly-cut (face-milled) aluminium: overlapping arcs of the cutter's sweep and fine tool marks.
+
+    The cutter (radius 15-35 mm) sweeps circles while the part feeds along ``angle_rad``, in rows
+    1.8 radii apart; each point shows the last pass that swept it, whose arc-shaped marks reflect
+    the light by their direction (a band per pass, its edge an arc), and fine concentric tool marks.
+
+    Returns:
+        (h, w) float32, mean about 0, standard deviation about 1.
+    """
+    R = rng.uniform(15.0, 35.0) * px_per_mm
+    step = rng.uniform(0.5, 0.9) * R  # the passes seen as bands (the real feed is finer)
+    ca, sa = math.cos(angle_rad), math.sin(angle_rad)
+    yy, xx = np.mgrid[:h, :w].astype(np.float32)
+    u = xx * ca + yy * sa  # along the feed
+    v = -xx * sa + yy * ca
+    u0, v0 = rng.uniform(0, step), rng.uniform(0, 1.8 * R) + float(v.min())
+    row = np.round((v - v0) / np.float32(1.8 * R))
+    dv = v - v0 - row * np.float32(1.8 * R)  # |dv| <= 0.9 R: every point lies under some pass
+    reach = np.sqrt(np.maximum(np.float32(R * R) - dv * dv, 0.0))
+    k = np.floor((u - u0 + reach) / np.float32(step))  # the last pass whose circle holds the point
+    du = u - u0 - k * np.float32(step)
+    r = np.sqrt(du * du + dv * dv)
+    th = np.arctan2(dv, du)
+    ph = rng.uniform(0, 2 * math.pi, 4096).astype(np.float32)
+    idx = (k.astype(np.int64) * 7 + row.astype(np.int64) * 131) % 4096
+    out = np.cos(2.0 * th + ph[idx]) * np.float32(0.8)
+    out += np.cos(r * np.float32(2 * math.pi / max(3.0, 0.35 * px_per_mm)) + ph[(idx + 7) % 4096]) * np.float32(0.08)
+    out += value_noise(rng, h, w, cell=max(2.0, 6.0 * px_per_mm), octaves=2) * np.float32(0.25)
+    return out / (float(out.std()) or 1.0)
+
+
 def streaks(rng: np.random.Generator, h: int, w: int, *, angle_rad: float, length_px: float,
             width_px: float = 1.0) -> np.ndarray:
     """Brushed-metal streaks: noise stretched along ``angle_rad`` (image x axis = 0).
@@ -156,19 +202,20 @@ class Material:
     color_jitter: float = 0.04
     gloss: float = 0.2
     mirror: float = 0.0
-    texture: str = "mottle"  # mottle | brushed | rings | mirror | grain | none
+    texture: str = "mottle"  # mottle | brushed | flycut | rings | mirror | grain | none
     texture_strength: float = 0.04
 
 
 MATERIALS: dict[str, Material] = {
-    "cast_aluminium": Material((0.66, 0.67, 0.68), 0.05, 0.25, 0.05, "mottle", 0.06),
+    "cast_aluminium": Material((0.66, 0.67, 0.68), 0.05, 0.35, 0.12, "mottle", 0.06),
+    "milled_aluminium": Material((0.64, 0.65, 0.66), 0.04, 0.5, 0.22, "flycut", 0.07),
     "machined_aluminium": Material((0.74, 0.75, 0.76), 0.04, 0.55, 0.25, "brushed", 0.07),
     "brushed_aluminium": Material((0.72, 0.73, 0.74), 0.05, 0.45, 0.15, "brushed", 0.08),
     "lid_steel": Material((0.70, 0.71, 0.72), 0.05, 0.35, 0.10, "brushed", 0.05),
     "platter": Material((0.62, 0.63, 0.65), 0.03, 0.9, 0.92, "mirror", 0.01),
     "clamp": Material((0.80, 0.80, 0.81), 0.03, 0.9, 0.6, "rings", 0.06),
-    "nickel": Material((0.60, 0.585, 0.55), 0.05, 0.45, 0.15, "mottle", 0.04),
-    "dark_coating": Material((0.17, 0.17, 0.18), 0.03, 0.2, 0.03, "mottle", 0.08),
+    "nickel": Material((0.66, 0.66, 0.64), 0.05, 0.55, 0.3, "mottle", 0.04),
+    "dark_coating": Material((0.17, 0.17, 0.18), 0.03, 0.35, 0.06, "mottle", 0.08),
     "black_plastic": Material((0.08, 0.08, 0.085), 0.02, 0.25, 0.02, "mottle", 0.05),
     "glossy_plastic": Material((0.10, 0.10, 0.11), 0.03, 0.7, 0.2, "none", 0.0),
     "white_plastic": Material((0.86, 0.86, 0.84), 0.03, 0.15, 0.0, "mottle", 0.03),
@@ -242,6 +289,9 @@ def material_patch(rng: np.random.Generator, name: str, h: int, w: int, *, px_pe
         tex = streaks(rng, h, w, angle_rad=angle_rad, length_px=max(8.0, 12.0 * px_per_mm),
                       width_px=max(0.7, 0.08 * px_per_mm)) * (0.6 * s)
         tex += value_noise(rng, h, w, cell=max(2.0, 10.0 * px_per_mm), octaves=2) * (0.6 * s)
+    elif mat.texture == "flycut" and s > 0:
+        tex = flycut(rng, h, w, px_per_mm=px_per_mm, angle_rad=angle_rad) * s
+        tex += _grain(rng, h, w, 0.4 * s)
     elif mat.texture == "rings" and s > 0:
         cx, cy = center_xy if center_xy is not None else (w / 2.0, h / 2.0)
         yy, xx = np.ogrid[:h, :w]
@@ -257,6 +307,71 @@ def material_patch(rng: np.random.Generator, name: str, h: int, w: int, *, px_pe
     gloss = np.full((h, w), mat.gloss, np.float32)
     mirror = np.full((h, w), mat.mirror, np.float32)
     return albedo, gloss, mirror
+
+
+# how much each material shows of handling: (scratches, dust, smudges); unlisted materials 0.5 each
+_WEAR: dict[str, tuple[float, float, float]] = {
+    "cast_aluminium": (0.6, 1.0, 0.6), "milled_aluminium": (1.0, 0.8, 0.8), "machined_aluminium": (1.0, 0.8, 0.8),
+    "brushed_aluminium": (0.8, 0.6, 0.8), "lid_steel": (0.8, 0.6, 1.0), "platter": (0.05, 0.3, 0.3),
+    "clamp": (0.6, 0.6, 0.8), "nickel": (0.8, 0.8, 1.0), "plated_steel": (0.8, 0.8, 1.0),
+    "dark_coating": (0.5, 0.8, 0.6), "black_plastic": (0.4, 0.8, 0.6), "glossy_plastic": (0.6, 1.2, 1.0),
+    "paper": (0.2, 0.6, 0.3), "white_plastic": (0.3, 0.6, 0.4), "gold": (0.3, 0.3, 0.5),
+}
+
+
+def wear(rng: np.random.Generator, albedo: np.ndarray, gloss: np.ndarray, mirror: np.ndarray, *, name: str,
+         px_per_mm: float, amount: float = 1.0) -> None:
+    """Handling marks on a part's patch, in place: fine scratches, dust and smudges.
+
+    Real parts of an opened device are never clean: hairline scratches (0.5-8 mm long, a pixel
+    wide, a few percent lighter or darker and less mirror-like), dust specks (0.05-0.3 mm, light
+    on dark surfaces) and smudges (fingerprints and residue: soft patches of lower gloss). They are
+    drawn at up to 12 px per mm and scaled up, so a 4608-px photo costs little more.
+    """
+    h, w = albedo.shape[:2]
+    if h < 4 or w < 4 or amount <= 0:
+        return
+    ks, kd, km = (v * amount for v in _WEAR.get(name, (0.5, 0.5, 0.5)))
+    f = max(1, int(math.ceil(px_per_mm / 12.0)))
+    hh, ww, ppm = max(2, -(-h // f)), max(2, -(-w // f)), px_per_mm / f
+    area_mm2 = hh * ww / (ppm * ppm)
+    lines = np.zeros((hh, ww), np.uint8)
+    n = int(rng.poisson(ks * area_mm2 / 25.0))
+    if n:
+        main = rng.uniform(0, math.pi)  # scratches share a direction or two (wiping, sliding)
+        ang = np.where(rng.random(n) < 0.3, main + rng.normal(0, 0.15, n), rng.uniform(0, math.pi, n))
+        ln = rng.lognormal(math.log(2.0), 0.6, n) * ppm
+        pts = rng.uniform(0, 1, (n, 2)) * [ww, hh]
+        d = np.stack([np.cos(ang), np.sin(ang)], 1) * (ln / 2)[:, None]
+        segs = np.round(np.stack([pts - d, pts + d], 1) * 16).astype(np.int32)
+        vals = rng.integers(40, 160, n)
+        for (p1, p2), v in zip(segs, vals, strict=True):
+            cv2.line(lines, (int(p1[0]), int(p1[1])), (int(p2[0]), int(p2[1])), int(v), 1, cv2.LINE_AA, 4)
+    dust = np.zeros((hh, ww), np.uint8)
+    n = int(rng.poisson(kd * area_mm2 / 60.0))
+    if n:
+        pts = np.round(rng.uniform(0, 1, (n, 2)) * [ww, hh] * 16).astype(np.int32)
+        rr = np.maximum(8, np.round(rng.uniform(0.04, 0.16, n) * ppm * 16)).astype(np.int32)
+        vals = rng.integers(60, 200, n)
+        for (x, y), r, v in zip(pts, rr, vals, strict=True):
+            cv2.circle(dust, (int(x), int(y)), int(r), int(v), -1, cv2.LINE_AA, 4)
+    sm = value_noise(rng, hh, ww, cell=max(2.0, 6.0 * ppm), octaves=2)
+    sm = np.clip(sm - 0.7, 0, 1.0) * np.float32(0.5 * km)  # soft patches over about a fifth of the part
+    sign = np.float32(1.0 if rng.random() < 0.5 else -1.0)
+    la = lines.astype(np.float32) * np.float32(1 / 255)
+    du = dust.astype(np.float32) * np.float32(1 / 255)
+    if f > 1:
+        la, du, sm = (cv2.resize(a, (ww * f, hh * f), interpolation=cv2.INTER_LINEAR)[:h, :w] for a in (la, du, sm))
+    grey = albedo.mean(axis=2)
+    mult = 1.0 + sign * np.float32(0.25) * la - np.float32(0.04) * sm
+    albedo *= mult[..., None]
+    # dust is light grey-brown: it shows on dark parts and greys the mirror
+    dcol = np.float32([0.62, 0.60, 0.56])
+    a = (du * np.clip(1.2 - grey, 0.3, 1.0))[..., None]
+    albedo *= 1.0 - a
+    albedo += a * dcol
+    gloss *= np.clip(1.0 - 0.5 * sm - 0.6 * du, 0.2, 1.0)
+    mirror *= np.clip(1.0 - 0.5 * la - 0.8 * du - 0.4 * sm, 0.0, 1.0)
 
 
 # ------------------------------------------------------------------------------------------
@@ -605,6 +720,10 @@ def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.
     ao_sig = max(1.0, 3.0 * ppm / f)
     ao = cv2.GaussianBlur(hl, (0, 0), ao_sig) - hl
     ao = 1.0 - 0.5 * np.clip(ao / (3.0 * ppm / f), 0, 1)
+    # and the walls of a deep cavity hide part of the room from its floor near them
+    ao_sig = max(1.0, 8.0 * ppm / f)
+    deep = cv2.GaussianBlur(hl, (0, 0), ao_sig) - hl
+    ao *= 1.0 - 0.3 * np.clip(deep / (8.0 * ppm / f), 0, 1)
     # the key light falls off away from the lamp's spot
     lh_, lw_ = hl.shape
     yy_, xx_ = np.mgrid[:lh_, :lw_].astype(np.float32)
