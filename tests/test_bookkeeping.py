@@ -106,6 +106,30 @@ def test_a_screw_is_added_only_where_a_part_that_covered_it_went():
     assert sorted(kinds(out)) == [("added", out.screws[-1].id), ("removed", "cover_0")]
 
 
+def test_a_screw_at_the_place_of_one_that_went_with_its_part_is_another_screw():
+    """The lid's screw over the actuator's pivot goes with the lid; the pivot's own screw found at
+    the same place in the next look is added, not the lid's screw unchanged."""
+    base, _, _ = drive_scene(4)
+    base = base.replace(wires=[], gaps=[])
+    h, w = base.components[0].mask.shape
+    cover = np.zeros((h, w), bool)
+    cover[0:200, 0:300] = True
+    lid = Component.from_mask(cover, id="lid_0", label="lid")
+    on_lid = base.screws[0].replace(id="lid_screw", center_xy=(100.0, 100.0))
+    prev = base.replace(components=[*base.components, lid], screws=[*base.screws, on_lid],
+                        predicates=[Predicate(name="screw_fastens", args=("lid_screw", "lid_0"))])
+    below = on_lid.replace(id="pivot_screw", center_xy=(100.5, 99.5))
+    cur = base.replace(screws=[*base.screws, below],
+                       predicates=[Predicate(name="screw_fastens", args=("pivot_screw", "bay_0"))])
+    out = compare_scenes(prev, cur)
+    new_id = next(s.id for s in out.screws if tuple(np.round(s.center_xy, 1)) == (100.5, 99.5))
+    assert new_id != "lid_screw"
+    assert sorted(kinds(out)) == sorted([("added", new_id), ("removed", "lid_0"), ("removed", "lid_screw")])
+    # without the fastening, the two are one screw that stayed
+    out = compare_scenes(prev.replace(predicates=[]), cur)
+    assert ("removed", "lid_screw") not in kinds(out)
+
+
 def test_predicates_follow_the_stable_ids():
     base, _, _ = drive_scene(8)
     prev = base.replace(wires=[], gaps=[])

@@ -323,6 +323,7 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
         scale = float(np.mean(scales)) if scales else None
     part_shift: dict[str, np.ndarray] = {}  # prev component id -> its image shift, when it moved
     gone: list[np.ndarray] = []  # masks (previous look) of the parts removed or moved since
+    removed_parts: set[str] = set()  # previous component ids not found again
     for name in _LISTS:
         cur_list = getattr(cur, name)
         prev_list = getattr(prev, name) if prev is not None else Entities()
@@ -331,6 +332,11 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
             host = {p.args[0]: p.args[1] for p in prev.predicates if p.name == "screw_fastens" and len(p.args) == 2}
             prior = {i: part_shift[host[s.id]] for i, s in enumerate(prev_list) if host.get(s.id) in part_shift}
         pairs = _match(prev_list, cur_list, cfg, prior)
+        if name == "screws" and prev is not None and removed_parts:
+            # a screw that fastened a part now gone went with it: a screw found at its place now is
+            # another one (the lid's screw over the actuator's pivot, and the pivot's own screw)
+            host = {p.args[0]: p.args[1] for p in prev.predicates if p.name == "screw_fastens" and len(p.args) == 2}
+            pairs = [(i, j, meas) for i, j, meas in pairs if host.get(prev_list[i].id) not in removed_parts]
         if name == "components":
             for i, j, meas in pairs:
                 ma, mb = getattr(prev_list[i], "mask", None), getattr(cur_list[j], "mask", None)
@@ -350,6 +356,7 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
             matched = {i for i, _, _ in pairs}
             gone = [pe.mask for i, pe in enumerate(prev_list) if getattr(pe, "mask", None) is not None
                     and (i not in matched or pe.id in part_shift)]
+            removed_parts = {pe.id for i, pe in enumerate(prev_list) if i not in matched}
         out = []
         for j, e in enumerate(cur_list):
             if j in partner:

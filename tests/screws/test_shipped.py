@@ -259,9 +259,12 @@ def test_a_finer_photo_is_resampled_for_the_candidate_classifier(detector):
     large = detector.detect(big, mm_per_px=mpp / 3)
     truth = [t for t in r.truth.screws if t.label == "screw"]
     assert len(small) >= 0.8 * len(truth) > 0
+    thr = detector.ensemble.threshold
     for s in small:
         d = [np.hypot(g.center_xy[0] - (3 * s.center_xy[0] + 1), g.center_xy[1] - (3 * s.center_xy[1] + 1)) for g in large]
-        j = int(np.argmin(d))
+        j = int(np.argmin(d)) if d else -1
+        if s.score < thr + 0.1 and (j < 0 or d[j] >= 0.3 * 3 * s.radius_px):
+            continue  # a screw at the threshold may fall under it: scores agree within 0.1, not exactly
         assert d[j] < 0.3 * 3 * s.radius_px, "a screw of the photo is missing from the enlarged one"
         assert abs(large[j].score - s.score) < 0.1
         assert large[j].radius_px == pytest.approx(3 * s.radius_px, rel=0.15)

@@ -183,6 +183,21 @@ def test_sensor_noise_grows_with_distance_and_drops_mirrors():
     assert 1e-5 < float(np.median(err)) < 2e-3
 
 
+def test_a_part_of_overlapping_polygons_is_their_union():
+    """A magnet's ears and an actuator's coil overlap its body: the part covers both (one
+    ``fillPoly`` call with several polygons fills their overlap even-odd, which drew holes)."""
+
+    canvas = _slab_canvas()
+    body, ear = rect_mm(-20, -10, 20, 10), circle_mm((20.0, 0.0), 6.0)
+    _, _, both = canvas.raster([body, ear], 0.01)
+    _, _, alone = canvas.raster([body], 0.01)
+    overlap_px = 0.5 * math.pi * 6.0 ** 2 * 12.0 ** 2  # half the ear lies over the body
+    assert both.sum() > alone.sum() + 0.4 * overlap_px  # the ear's outer half is added
+    x0, y0, m = canvas.raster([body, ear], 0.01)
+    u = canvas.proj.to_px(np.array([[19.0, 0.0]]), 0.01)[0]  # inside both
+    assert m[int(u[1]) - y0, int(u[0]) - x0]
+
+
 def _slab_canvas(W=1200, H=900, z=0.6):
     proj = Projector(fx=12.0 * 1000 * z, fy=12.0 * 1000 * z, cx=W / 2, cy=H / 2, camera_z_m=z, angle_rad=0.13,
                      offset_mm=(3.0, -2.0), width=W, height=H)

@@ -100,8 +100,8 @@ class SequenceEvaluation:
 
 
 def truth_analyzer(seed: int = 0) -> Callable[[Any, Affordance | None], SceneReport]:
-    """An "analysis" that returns each look's truth (screws only, own ids, shuffled): the
-    bookkeeping measured on exact detections. Keeps book in its own session.
+    """An "analysis" that returns each look's truth (parts, screws and what fastens what; own ids,
+    shuffled): the bookkeeping measured on exact detections. Keeps book in its own session.
     """
     from ..bookkeeping import Bookkeeper
 
@@ -110,11 +110,16 @@ def truth_analyzer(seed: int = 0) -> Callable[[Any, Affordance | None], SceneRep
 
     def analyze(frame: Any, action: Affordance | None) -> SceneReport:
         t = frame.truth
-        comps = [c.replace(id=f"c{k}") for k, c in enumerate(t.components)]
-        screws = [s.replace(id=f"s{k}") for k, s in enumerate(x for x in t.screws if x.label == "screw")]
+        own = {c.id: f"c{k}" for k, c in enumerate(t.components)}
+        own |= {x.id: f"s{k}" for k, x in enumerate(x for x in t.screws if x.label == "screw")}
+        comps = [c.replace(id=own[c.id]) for c in t.components]
+        screws = [x.replace(id=own[x.id]) for x in t.screws if x.label == "screw"]
+        # what fastens what, as the relations block says it (under the look's own ids)
+        fastens = [p.replace(args=tuple(own[a] for a in p.args)) for p in t.predicates
+                   if p.name == "screw_fastens" and all(a in own for a in p.args)]
         scene = t.replace(components=[comps[i] for i in rng.permutation(len(comps))],
                           screws=[screws[i] for i in rng.permutation(len(screws))], gaps=[], wires=[],
-                          predicates=[])
+                          predicates=fastens)
         return book.register(SceneReport(scene=scene), timestamp=frame.observation.timestamp, action=action)
 
     return analyze

@@ -193,7 +193,7 @@ class Canvas:
     # -- rasterising -----------------------------------------------------------------------
     def raster(self, polys_mm: list[np.ndarray], h_m: float, *, holes_mm: list[np.ndarray] = (),
                pad: int = 1) -> tuple[int, int, np.ndarray] | None:
-        """Rasterise polygons (device mm, projected at height ``h_m``) minus holes.
+        """Rasterise the union of polygons (device mm, projected at height ``h_m``) minus holes.
 
         Returns:
             (x0, y0, mask) with mask an (h, w) bool patch at image position (x0, y0), or None
@@ -210,7 +210,8 @@ class Canvas:
             return None
         m = np.zeros((y1 - y0, x1 - x0), np.uint8)
         off = np.array([x0 + 0.5, y0 + 0.5])
-        cv2.fillPoly(m, [np.round((p - off) * _ONE).astype(np.int32) for p in pts], 1, cv2.LINE_8, _SHIFT)
+        for p in pts:  # one call per polygon: the union (one call fills overlaps even-odd, as holes)
+            cv2.fillPoly(m, [np.round((p - off) * _ONE).astype(np.int32)], 1, cv2.LINE_8, _SHIFT)
         if len(holes_mm):
             hp = [np.round((self.proj.to_px(p, h_m) - off) * _ONE).astype(np.int32) for p in holes_mm]
             cv2.fillPoly(m, hp, 0, cv2.LINE_8, _SHIFT)
