@@ -85,16 +85,20 @@ def test_added_and_world_margin():
     assert sorted(c.change for c in out.changes).count("moved") == len(prev.screws)
 
 
+def drive_with_cover(seed, rows, cols, cid, label):
+    """A drive scene without wires and gaps, and a part covering its top-left rows x cols pixels."""
+    base, _, _ = drive_scene(seed)
+    base = base.replace(wires=[], gaps=[])
+    cover = np.zeros(base.components[0].mask.shape, bool)
+    cover[:rows, :cols] = True
+    return base, Component.from_mask(cover, id=cid, label=label)
+
+
 def test_a_screw_is_added_only_where_a_part_that_covered_it_went():
     """Screws do not appear on their own: one found where the previous look saw the place and no part
     changed was missed there (a detection that comes and goes), not added; one under a part that was
     taken away is added."""
-    base, _, _ = drive_scene(3)
-    base = base.replace(wires=[], gaps=[])
-    h, w = base.components[0].mask.shape
-    cover = np.zeros((h, w), bool)
-    cover[0:40, 0:40] = True
-    lid = Component.from_mask(cover, id="cover_0", label="top_dumper")
+    base, lid = drive_with_cover(3, 40, 40, "cover_0", "top_dumper")
     found = base.screws[0].replace(id="new", center_xy=(20.0, 20.0))
     # in view before, nothing changed: the look before missed it
     out = compare_scenes(base, base.replace(screws=[*base.screws, found]))
@@ -109,12 +113,7 @@ def test_a_screw_is_added_only_where_a_part_that_covered_it_went():
 def test_a_screw_at_the_place_of_one_that_went_with_its_part_is_another_screw():
     """The lid's screw over the actuator's pivot goes with the lid; the pivot's own screw found at
     the same place in the next look is added, not the lid's screw unchanged."""
-    base, _, _ = drive_scene(4)
-    base = base.replace(wires=[], gaps=[])
-    h, w = base.components[0].mask.shape
-    cover = np.zeros((h, w), bool)
-    cover[0:200, 0:300] = True
-    lid = Component.from_mask(cover, id="lid_0", label="lid")
+    base, lid = drive_with_cover(4, 200, 300, "lid_0", "lid")
     on_lid = base.screws[0].replace(id="lid_screw", center_xy=(100.0, 100.0))
     prev = base.replace(components=[*base.components, lid], screws=[*base.screws, on_lid],
                         predicates=[Predicate(name="screw_fastens", args=("lid_screw", "lid_0"))])
