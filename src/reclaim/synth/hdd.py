@@ -18,7 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .materials import _tint, material_patch, side_rng, value_noise, wear
+from .materials import _tint, material_patch, side_rng, value_noise
 from .scene2d import NEG, Canvas, Layer, circle_mm, copy_where, rect_mm
 from .screwheads import HEAD_TYPE_NAMES, HEAD_TYPES, apply_host_artefact, artefact_layer, screw_layer
 
@@ -139,8 +139,8 @@ class _Builder:
             u = self.px(center_mm, h_mm)
             cxy = (u[0] - x0, u[1] - y0)
         albedo, gloss, mirror = material_patch(self.rng, material, hh, ww, px_per_mm=ppm,
-                                               angle_rad=self.angle(brush_local), center_xy=cxy, color=color)
-        wear(side_rng(self.rng, 2), albedo, gloss, mirror, name=material, px_per_mm=ppm)
+                                               angle_rad=self.angle(brush_local), center_xy=cxy, color=color,
+                                               wear_from=2)
         height = np.where(m, np.float32(h_m), NEG)  # float32
         return Layer(self.name(label) if label else self.name(kind), label, kind, x0, y0, height, albedo, gloss,
                      mirror, {"h_mm": h_mm, "material": material})
@@ -585,8 +585,7 @@ def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = N
             ppm = canvas.proj.px_per_mm(rim_h * 1e-3)
             bay.albedo, bay.gloss, bay.mirror = material_patch(
                 srng, "milled_aluminium", *bay.height.shape, px_per_mm=ppm,
-                angle_rad=b.angle(float(srng.choice([0.0, math.pi / 2]))))
-            wear(srng, bay.albedo, bay.gloss, bay.mirror, name="milled_aluminium", px_per_mm=ppm)
+                angle_rad=b.angle(float(srng.choice([0.0, math.pi / 2]))), wear_from=srng)
         cav = b.local_mask(bay, [cav_circle], rim_h) | b.local_mask(bay, [act], rim_h)
         rho = b.local_rho(bay, pc, rim_h)
         floor = np.full(rho.shape, floor_h, np.float32)
@@ -596,10 +595,11 @@ def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = N
         # dark coating on the floor and the inside of the casting
         fl_name = "dark_coating" if rng.random() < 0.75 else "cast_aluminium"
         fl_ppm = canvas.proj.px_per_mm(floor_h * 1e-3)
-        fl_alb, fl_g, fl_m = material_patch(rng, fl_name, *bay.height.shape, px_per_mm=fl_ppm)
-        if fl_name == "cast_aluminium":  # an unmachined casting is duller than the milled rim
-            fl_alb *= np.float32(srng.uniform(0.72, 0.9))
-        wear(srng, fl_alb, fl_g, fl_m, name=fl_name, px_per_mm=fl_ppm)
+        # an unmachined casting is duller than the milled rim
+        dull = srng.uniform(0.72, 0.9) if fl_name == "cast_aluminium" else 1.0
+        fl_alb, fl_g, fl_m = material_patch(rng, fl_name, *bay.height.shape, px_per_mm=fl_ppm, wear_from=srng)
+        if dull != 1.0:
+            fl_alb *= np.float32(dull)
         for have, new in ((bay.albedo, fl_alb), (bay.gloss, fl_g), (bay.mirror, fl_m)):
             copy_where(have, new, cav)
         b.scratches(bay, int(rng.integers(10, 60)), strength=0.15,

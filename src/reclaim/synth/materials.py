@@ -127,7 +127,11 @@ def flycut(rng: np.random.Generator, h: int, w: int, *, px_per_mm: float, angle_
     R = rng.uniform(15.0, 35.0) * px_per_mm
     step = rng.uniform(0.5, 0.9) * R  # the passes seen as bands (the real feed is finer)
     ca, sa = math.cos(angle_rad), math.sin(angle_rad)
+    q = 2 if px_per_mm >= 6.0 else 1  # the bands are smooth: computed on every other pixel, then scaled up
+    H0, W0, h, w = h, w, -(-h // q), -(-w // q)
     yy, xx = np.mgrid[:h, :w].astype(np.float32)
+    xx *= q
+    yy *= q
     u = xx * ca + yy * sa  # along the feed
     v = -xx * sa + yy * ca
     u0, v0 = rng.uniform(0, step), rng.uniform(0, 1.8 * R) + float(v.min())
@@ -142,8 +146,10 @@ def flycut(rng: np.random.Generator, h: int, w: int, *, px_per_mm: float, angle_
     idx = (k.astype(np.int64) * 7 + row.astype(np.int64) * 131) % 4096
     out = np.cos(2.0 * th + ph[idx]) * np.float32(0.8)
     out += np.cos(r * np.float32(2 * math.pi / max(3.0, 0.35 * px_per_mm)) + ph[(idx + 7) % 4096]) * np.float32(0.08)
-    out += value_noise(rng, h, w, cell=max(2.0, 6.0 * px_per_mm), octaves=2) * np.float32(0.25)
-    return out / (float(out.std()) or 1.0)
+    out += value_noise(rng, h, w, cell=max(2.0, 6.0 * px_per_mm / q), octaves=2) * np.float32(0.25)
+    if q > 1:
+        out = cv2.resize(out, (w * q, h * q), interpolation=cv2.INTER_LINEAR)[:H0, :W0]
+    return np.ascontiguousarray(out / (float(out.std()) or 1.0))
 
 
 def streaks(rng: np.random.Generator, h: int, w: int, *, angle_rad: float, length_px: float,
@@ -250,6 +256,7 @@ def _jittered(rng: np.random.Generator, mat: Material) -> np.ndarray:
 def material_patch(rng: np.random.Generator, name: str, h: int, w: int, *, px_per_mm: float,
                    angle_rad: float = 0.0, center_xy: tuple[float, float] | None = None,
                    color: tuple[float, float, float] | None = None,
+                   wear_from: np.random.Generator | int | None = None,
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-pixel albedo, gloss and mirror maps of one material over an (h, w) patch.
 
@@ -262,6 +269,9 @@ def material_patch(rng: np.random.Generator, name: str, h: int, w: int, *, px_pe
         angle_rad: brushing direction in the image.
         center_xy: centre of concentric textures (patch pixels), default the patch centre.
         color: overrides the material's base colour.
+        wear_from: handling marks (:func:`wear`) drawn from this generator, or, given an int, from
+            ``side_rng(rng, wear_from)`` after the patch's own draws; None: none. They are drawn at the
+            texture's resolution, before a large patch is scaled up.
 
     Returns:
         albedo (h, w, 3) float32, gloss (h, w) float32, mirror (h, w) float32.
@@ -274,9 +284,15 @@ def material_patch(rng: np.random.Generator, name: str, h: int, w: int, *, px_pe
         cxy = None if center_xy is None else (center_xy[0] / f, center_xy[1] / f)
         a, g, m = material_patch(rng, name, hh, ww, px_per_mm=px_per_mm / f, angle_rad=angle_rad,
                                  center_xy=cxy, color=color)
-        a = cv2.resize(a, (ww * f, hh * f), interpolation=cv2.INTER_LINEAR)[:h, :w]
-        return np.ascontiguousarray(a), np.full((h, w), mat.gloss, np.float32), np.full((h, w), mat.mirror,
-                                                                                          np.float32)
+        if wear_from is None:
+            a = cv2.resize(a, (ww * f, hh * f), interpolation=cv2.INTER_LINEAR)[:h, :w]
+            return np.ascontiguousarray(a), np.full((h, w), mat.gloss, np.float32), np.full((h, w), mat.mirror,
+                                                                                              np.float32)
+        wrng = side_rng(rng, wear_from) if isinstance(wear_from, int) else wear_from
+        wear(wrng, a, g, m, name=name, px_per_mm=px_per_mm / f)
+        a, g, m = (np.ascontiguousarray(cv2.resize(x, (ww * f, hh * f), interpolation=cv2.INTER_LINEAR)[:h, :w])
+                   for x in (a, g, m))
+        return a, g, m
     base = _jittered(rng, mat) if color is None else np.asarray(color, np.float32)
     s = mat.texture_strength
     tex = None
@@ -306,6 +322,9 @@ def material_patch(rng: np.random.Generator, name: str, h: int, w: int, *, px_pe
         albedo = _tint(1.0 + tex, base)
     gloss = np.full((h, w), mat.gloss, np.float32)
     mirror = np.full((h, w), mat.mirror, np.float32)
+    if wear_from is not None:
+        wear(side_rng(rng, wear_from) if isinstance(wear_from, int) else wear_from, albedo, gloss, mirror, name=name,
+             px_per_mm=px_per_mm)
     return albedo, gloss, mirror
 
 
@@ -362,16 +381,25 @@ def wear(rng: np.random.Generator, albedo: np.ndarray, gloss: np.ndarray, mirror
     du = dust.astype(np.float32) * np.float32(1 / 255)
     if f > 1:
         la, du, sm = (cv2.resize(a, (ww * f, hh * f), interpolation=cv2.INTER_LINEAR)[:h, :w] for a in (la, du, sm))
-    grey = albedo.mean(axis=2)
-    mult = 1.0 + sign * np.float32(0.25) * la - np.float32(0.04) * sm
-    albedo *= mult[..., None]
+    if not (albedo.flags.c_contiguous and gloss.flags.c_contiguous and mirror.flags.c_contiguous):
+        raise ValueError("wear: the albedo, gloss and mirror maps must be C-contiguous (they are changed in place)")
+    # only the marked pixels change (elsewhere every factor below is exactly 1): a quarter of the patch
+    idx = np.flatnonzero((la > 0) | (du > 0) | (sm > 0))
+    if not len(idx):
+        return
+    la, du, sm = la.reshape(-1)[idx], du.reshape(-1)[idx], sm.reshape(-1)[idx]
+    alb = albedo.reshape(-1, 3)
+    sub = alb[idx]
+    grey = sub.mean(axis=1)
+    sub *= (1.0 + sign * np.float32(0.25) * la - np.float32(0.04) * sm)[:, None]
     # dust is light grey-brown: it shows on dark parts and greys the mirror
-    dcol = np.float32([0.62, 0.60, 0.56])
-    a = (du * np.clip(1.2 - grey, 0.3, 1.0))[..., None]
-    albedo *= 1.0 - a
-    albedo += a * dcol
-    gloss *= np.clip(1.0 - 0.5 * sm - 0.6 * du, 0.2, 1.0)
-    mirror *= np.clip(1.0 - 0.5 * la - 0.8 * du - 0.4 * sm, 0.0, 1.0)
+    a = (du * np.clip(1.2 - grey, 0.3, 1.0))[:, None]
+    sub *= 1.0 - a
+    sub += a * np.float32([0.62, 0.60, 0.56])
+    alb[idx] = sub
+    g, m = gloss.reshape(-1), mirror.reshape(-1)
+    g[idx] *= np.clip(1.0 - 0.5 * sm - 0.6 * du, 0.2, 1.0)
+    m[idx] *= np.clip(1.0 - 0.5 * la - 0.8 * du - 0.4 * sm, 0.0, 1.0)
 
 
 # ------------------------------------------------------------------------------------------
@@ -721,9 +749,12 @@ def shade(height: np.ndarray, albedo: np.ndarray, gloss: np.ndarray, mirror: np.
     ao = cv2.GaussianBlur(hl, (0, 0), ao_sig) - hl
     ao = 1.0 - 0.5 * np.clip(ao / (3.0 * ppm / f), 0, 1)
     # and the walls of a deep cavity hide part of the room from its floor near them
-    ao_sig = max(1.0, 8.0 * ppm / f)
-    deep = cv2.GaussianBlur(hl, (0, 0), ao_sig) - hl
-    ao *= 1.0 - 0.3 * np.clip(deep / (8.0 * ppm / f), 0, 1)
+    # (the surroundings' mean height, blurred over 8 mm, at a quarter of this resolution: it is smooth)
+    q = 4 if min(hl.shape) >= 64 else 1
+    hq = cv2.resize(hl, (max(1, hl.shape[1] // q), max(1, hl.shape[0] // q)), interpolation=cv2.INTER_AREA)
+    around = cv2.resize(cv2.GaussianBlur(hq, (0, 0), max(1.0, 8.0 * ppm / f / q)), (hl.shape[1], hl.shape[0]),
+                        interpolation=cv2.INTER_LINEAR)
+    ao *= 1.0 - 0.3 * np.clip((around - hl) / (8.0 * ppm / f), 0, 1)
     # the key light falls off away from the lamp's spot
     lh_, lw_ = hl.shape
     yy_, xx_ = np.mgrid[:lh_, :lw_].astype(np.float32)
