@@ -332,7 +332,7 @@ def material_patch(rng: np.random.Generator, name: str, h: int, w: int, *, px_pe
 _WEAR: dict[str, tuple[float, float, float]] = {
     "cast_aluminium": (0.6, 1.0, 0.6), "milled_aluminium": (1.0, 0.8, 0.8), "machined_aluminium": (1.0, 0.8, 0.8),
     "brushed_aluminium": (0.8, 0.6, 0.8), "lid_steel": (0.8, 0.6, 1.0), "platter": (0.05, 0.3, 0.3),
-    "clamp": (0.6, 0.6, 0.8), "nickel": (0.8, 0.8, 1.0), "plated_steel": (0.8, 0.8, 1.0),
+    "clamp": (0.6, 0.6, 0.8), "nickel": (0.8, 0.8, 1.0),
     "dark_coating": (0.5, 0.8, 0.6), "black_plastic": (0.4, 0.8, 0.6), "glossy_plastic": (0.6, 1.2, 1.0),
     "paper": (0.2, 0.6, 0.3), "white_plastic": (0.3, 0.6, 0.4), "gold": (0.3, 0.3, 0.5),
 }
