@@ -328,14 +328,15 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
         cur_list = getattr(cur, name)
         prev_list = getattr(prev, name) if prev is not None else Entities()
         prior = None
-        if name == "screws" and prev is not None and part_shift:
+        host: dict[str, str] = {}  # previous screw id -> the part it fastened
+        if name == "screws" and prev is not None:
             host = {p.args[0]: p.args[1] for p in prev.predicates if p.name == "screw_fastens" and len(p.args) == 2}
+        if part_shift and host:
             prior = {i: part_shift[host[s.id]] for i, s in enumerate(prev_list) if host.get(s.id) in part_shift}
         pairs = _match(prev_list, cur_list, cfg, prior)
-        if name == "screws" and prev is not None and removed_parts:
+        if removed_parts and host:
             # a screw that fastened a part now gone went with it: a screw found at its place now is
             # another one (the lid's screw over the actuator's pivot, and the pivot's own screw)
-            host = {p.args[0]: p.args[1] for p in prev.predicates if p.name == "screw_fastens" and len(p.args) == 2}
             pairs = [(i, j, meas) for i, j, meas in pairs if host.get(prev_list[i].id) not in removed_parts]
         if name == "components":
             for i, j, meas in pairs:

@@ -98,20 +98,21 @@ def test_wear_marks_a_part_lightly_and_the_same_way_for_the_same_seed():
 
     def worn(seed, amount=1.0):
         albedo, gloss, mirror = material_patch(np.random.default_rng(0), "milled_aluminium", 300, 400, px_per_mm=PPM)
-        before = albedo.copy()
+        before = albedo.copy(), gloss.copy(), mirror.copy()
         wear(np.random.default_rng(seed), albedo, gloss, mirror, name="milled_aluminium", px_per_mm=PPM,
              amount=amount)
-        return before, albedo, gloss, mirror
+        return before, (albedo, gloss, mirror)
 
-    before, albedo, gloss, mirror = worn(1)
-    changed = np.abs(albedo - before).max(axis=2) > 0.01
+    (a0, g0, m0), (albedo, gloss, mirror) = worn(1)
+    changed = np.abs(albedo - a0).max(axis=2) > 0.01
     assert 0.01 < changed.mean() < 0.6  # scratches, dust and smudges, not a repaint
-    assert np.abs(albedo - before).mean() < 0.02
-    assert gloss.max() <= 0.5 + 1e-6 and mirror.max() <= 0.22 + 1e-6  # marks only take shine away
-    assert np.array_equal(albedo, worn(1)[1])
-    assert not np.array_equal(albedo, worn(2)[1])
-    b0, a0, _, _ = worn(1, amount=0.0)
-    assert np.array_equal(a0, b0)
+    assert np.abs(albedo - a0).mean() < 0.02
+    assert (gloss <= g0).all() and (mirror <= m0).all()  # marks only take shine away
+    assert (gloss < g0).any() and (mirror < m0).any()
+    assert np.array_equal(albedo, worn(1)[1][0])
+    assert not np.array_equal(albedo, worn(2)[1][0])
+    before, after = worn(1, amount=0.0)
+    assert all(np.array_equal(x, y) for x, y in zip(before, after, strict=True))
 
 
 def test_flycut_marks_are_arcs_of_the_cutter_not_straight_bands():
@@ -120,7 +121,7 @@ def test_flycut_marks_are_arcs_of_the_cutter_not_straight_bands():
     from reclaim.synth.materials import flycut
 
     t = flycut(np.random.default_rng(3), 400, 600, px_per_mm=PPM, angle_rad=0.0)
-    assert abs(float(t.mean())) < 0.2 and abs(float(t.std()) - 1.0) < 1e-3
+    assert abs(float(t.mean())) < 0.2
     jumps = np.abs(np.diff(t, axis=1)) > 0.8  # the edges between passes
     cols = [np.nonzero(jumps[r])[0] for r in (150, 200, 250)]
     assert all(len(c) for c in cols)

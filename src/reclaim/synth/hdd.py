@@ -18,7 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .materials import _tint, material_patch, side_rng, value_noise
+from .materials import _tint, material_patch, side_rng, value_noise, wear
 from .scene2d import NEG, Canvas, Layer, circle_mm, copy_where, rect_mm
 from .screwheads import HEAD_TYPE_NAMES, HEAD_TYPES, apply_host_artefact, artefact_layer, screw_layer
 
@@ -125,8 +125,12 @@ class _Builder:
 
     def part(self, label: str, kind: str, polys: list[np.ndarray], h_mm: float, material: str, *,
              holes: list[np.ndarray] = (), color=None, brush_local: float = 0.0, center_mm=None,
-             ) -> Layer | None:
-        """A flat-topped part (heights can be edited on the returned layer before adding)."""
+             wear: bool = True) -> Layer | None:
+        """A flat-topped part (heights can be edited on the returned layer before adding).
+
+        ``wear``: mark it as handled (:func:`~reclaim.synth.materials.wear`); False leaves that to the
+        caller (who may paint the part over).
+        """
         h_m = h_mm * 1e-3
         r = self.c.raster([self.dev(p) for p in polys], h_m, holes_mm=[self.dev(p) for p in holes])
         if r is None:
@@ -140,7 +144,7 @@ class _Builder:
             cxy = (u[0] - x0, u[1] - y0)
         albedo, gloss, mirror = material_patch(self.rng, material, hh, ww, px_per_mm=ppm,
                                                angle_rad=self.angle(brush_local), center_xy=cxy, color=color,
-                                               wear_from=2)
+                                               wear_from=2 if wear else None)
         height = np.where(m, np.float32(h_m), NEG)  # float32
         return Layer(self.name(label) if label else self.name(kind), label, kind, x0, y0, height, albedo, gloss,
                      mirror, {"h_mm": h_mm, "material": material})
@@ -576,16 +580,18 @@ def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = N
     act = np.array([[pc[0] + 20 * s, rim_w], [L - rim_w, rim_w], [L - rim_w, Wd - rim_w],
                     [pc[0] + 25 * s, Wd - rim_w]])
     bay = b.part("bay", "component", [outer], rim_h, "cast_aluminium" if not flipped else "machined_aluminium",
-                 brush_local=0.0)
+                 brush_local=0.0, wear=flipped)
     assert bay is not None
     if not flipped:
         # the rim's top is face-milled (a generator of its own: the seed's layout stays as it was)
         srng = side_rng(rng, 1)
+        ppm = canvas.proj.px_per_mm(rim_h * 1e-3)
         if srng.random() < 0.9:
-            ppm = canvas.proj.px_per_mm(rim_h * 1e-3)
             bay.albedo, bay.gloss, bay.mirror = material_patch(
                 srng, "milled_aluminium", *bay.height.shape, px_per_mm=ppm,
                 angle_rad=b.angle(float(srng.choice([0.0, math.pi / 2]))), wear_from=srng)
+        else:  # the cast top as the part drew it, marked now (not before the milled one replaced it)
+            wear(side_rng(rng, 2), bay.albedo, bay.gloss, bay.mirror, name="cast_aluminium", px_per_mm=ppm)
         cav = b.local_mask(bay, [cav_circle], rim_h) | b.local_mask(bay, [act], rim_h)
         rho = b.local_rho(bay, pc, rim_h)
         floor = np.full(rho.shape, floor_h, np.float32)

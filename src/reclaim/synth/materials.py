@@ -350,6 +350,8 @@ def wear(rng: np.random.Generator, albedo: np.ndarray, gloss: np.ndarray, mirror
     h, w = albedo.shape[:2]
     if h < 4 or w < 4 or amount <= 0:
         return
+    if not (albedo.flags.c_contiguous and gloss.flags.c_contiguous and mirror.flags.c_contiguous):
+        raise ValueError("wear: the albedo, gloss and mirror maps must be C-contiguous (they are changed in place)")
     ks, kd, km = (v * amount for v in _WEAR.get(name, (0.5, 0.5, 0.5)))
     f = max(1, int(math.ceil(px_per_mm / 12.0)))
     hh, ww, ppm = max(2, -(-h // f)), max(2, -(-w // f)), px_per_mm / f
@@ -381,8 +383,6 @@ def wear(rng: np.random.Generator, albedo: np.ndarray, gloss: np.ndarray, mirror
     du = dust.astype(np.float32) * np.float32(1 / 255)
     if f > 1:
         la, du, sm = (cv2.resize(a, (ww * f, hh * f), interpolation=cv2.INTER_LINEAR)[:h, :w] for a in (la, du, sm))
-    if not (albedo.flags.c_contiguous and gloss.flags.c_contiguous and mirror.flags.c_contiguous):
-        raise ValueError("wear: the albedo, gloss and mirror maps must be C-contiguous (they are changed in place)")
     # only the marked pixels change (elsewhere every factor below is exactly 1): a quarter of the patch
     idx = np.flatnonzero((la > 0) | (du > 0) | (sm > 0))
     if not len(idx):
