@@ -409,10 +409,13 @@ class RelationsConfig(BlockConfig):
     enabled: bool = Field(True, description="derive predicates and affordances")
     next_to_px: float = Field(20.0, ge=0, description="next_to: masks closer than this (px)")
     fastens_margin_px: float = Field(5.0, ge=0, description="screw_fastens: width of the ring around the head (px)")
+    fastens_share: float = Field(
+        0.25, ge=0, le=1, description="screw_fastens: the parts covering at least this share of the ring around the "
+        "head are the screw's candidates; of them, the one lying on the others (the smallest convex outline)")
     fastens_fallback_share: float = Field(
-        0.1, ge=0, le=1, description="screw_fastens: where no part covers half the ring (a found mask that rounds off "
-        "the part's corner, as a lid's where its screws sit), the part covering most of it, from this share on; "
-        "1 = off")
+        0.1, ge=0, le=1, description="screw_fastens: where no part covers fastens_share of the ring (a found mask that "
+        "rounds off the part's corner, as a lid's where its screws sit), the part covering most of it, from this share "
+        "on; 1 = off")
     contains_ratio: float = Field(0.9, ge=0, le=1, description="contains: share of b's mask inside a")
     gap_between_px: float = Field(15.0, ge=0, description="gap_between: part within this of the gap outline (px)")
     reference_px: int | None = Field(REFERENCE_PX, gt=0, description="the *_px thresholds are pixels of an image with this longest side; other sizes scale them (None: pixels of the image itself)")

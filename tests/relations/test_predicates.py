@@ -226,8 +226,8 @@ def test_screw_fastens_falls_back_to_the_part_under_most_of_the_ring():
     lid = np.zeros((h, w), bool)
     lid[40:360, 40:460] = True
     found = np.zeros((h, w), bool)
-    found[62:340, 62:440] = True  # 22 px short of the lid's edge
-    screws = [Screw(id="edge", score=0.9, center_xy=(58, 150), radius_px=9),  # on the strip: ~40 % of its ring found
+    found[66:336, 66:436] = True  # 26 px short of the lid's edge
+    screws = [Screw(id="edge", score=0.9, center_xy=(58, 150), radius_px=9),  # on the strip: ~20 % of its ring found
               Screw(id="middle", score=0.9, center_xy=(250, 200), radius_px=9),
               Screw(id="table", score=0.9, center_xy=(10, 200), radius_px=5)]  # nothing under it
     truth = derive(Scene(components=[Component.from_mask(lid, id="lid_0", label="lid")], screws=screws,
@@ -241,3 +241,49 @@ def test_screw_fastens_falls_back_to_the_part_under_most_of_the_ring():
     assert ("blocked_by", "lid_0", "edge") in predicate_set(derive(seen).predicates, ("blocked_by",))
     off = derive(seen, config=RelationsConfig(fastens_fallback_share=1.0))
     assert {p.args for p in off.predicates if p.name == "screw_fastens"} == {("middle", "lid_0")}
+
+
+def _ring_share(mask: np.ndarray, xy: tuple[float, float], r: float) -> float:
+    """Share of the fastening ring (1.1 r .. 1.1 r + 5 px) on ``mask``, sampled finely."""
+    t = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+    rr = np.linspace(1.1 * r, 1.1 * r + 5, 6)
+    x = (xy[0] + rr[:, None] * np.cos(t)).astype(int)
+    y = (xy[1] + rr[:, None] * np.sin(t)).astype(int)
+    return float(mask[y, x].mean())
+
+
+def test_screw_fastens_takes_the_part_lying_on_the_others_from_a_quarter_of_the_ring():
+    """Where a found mask is cut short around a screw, the part it holds covers less than half the
+    ring: a magnet's ear the head nearly fills (the bay's floor all round it), a board's corner whose
+    found mask stops at a diagonal (the bay's frame mask takes the corner). From a quarter of the ring
+    on, the part with the smaller convex outline is the one the screw holds down, even where the bay
+    shows fewer pixels than the board inside it; a part under a tenth of the ring is not."""
+    h, w = 600, 800
+    # a board inside the bay's frame: the frame shows fewer pixels than the board
+    bay = np.zeros((h, w), bool)
+    bay[20:580, 20:780] = True
+    board = np.zeros((h, w), bool)
+    board[60:540, 60:740] = True
+    ys, xs = np.mgrid[:h, :w]
+    board &= xs + ys > 60 + 60 + 45  # the found corner stops at a diagonal through the corner screw
+    bay &= ~board
+    # a magnet lying on the board, whose ear the found mask left out
+    magnet = np.zeros((h, w), bool)
+    magnet[250:350, 300:450] = True
+    board &= ~magnet
+    screws = [Screw(id="corner", score=0.9, center_xy=(82, 82), radius_px=12),
+              Screw(id="ear", score=0.9, center_xy=(458, 300), radius_px=12),  # just beyond the magnet's end
+              Screw(id="frame", score=0.9, center_xy=(48, 300), radius_px=8)]  # on the bay, beside the board
+    comps = [Component.from_mask(bay, id="bay_0", label="bay"), Component.from_mask(board, id="pcb_0", label="pcb"),
+             Component.from_mask(magnet, id="magnet_0", label="magnet")]
+    assert bay.sum() < board.sum()
+    assert 0.25 < _ring_share(board, (82, 82), 12) < 0.5 < _ring_share(bay, (82, 82), 12)
+    assert 0.25 < _ring_share(magnet, (458, 300), 12) < 0.5 < _ring_share(board, (458, 300), 12)
+    assert 0 < _ring_share(board, (48, 300), 8) < 0.1
+    got = {p.args for p in derive(Scene(components=comps, screws=screws, image_size=(h, w))).predicates
+           if p.name == "screw_fastens"}
+    assert got == {("corner", "pcb_0"), ("ear", "magnet_0"), ("frame", "bay_0")}
+    # with the old half-ring rule, both go to the part under most of the ring
+    half = derive(Scene(components=comps, screws=screws, image_size=(h, w)), config=RelationsConfig(fastens_share=0.5))
+    assert {p.args for p in half.predicates if p.name == "screw_fastens"} == {
+        ("corner", "bay_0"), ("ear", "pcb_0"), ("frame", "bay_0")}

@@ -11,10 +11,12 @@ them, so it gives the same relations.
 Vocabulary (arguments are entity ids):
 
 ``screw_fastens(screw, part)``
-    the ring around the screw head (radius 1.1 r .. 1.1 r + margin) lies mostly (>= 50 %) on ``part``;
-    of several parts (overlapping masks), the smallest: the one lying on the others. Where no part
-    covers half the ring, the part covering most of it, from ``fastens_fallback_share`` (10 %) on
-    (``params["fallback"]``; a found lid mask rounds off the corners the lid screws sit in).
+    of the parts covering at least ``fastens_share`` (25 %) of the ring around the screw head (radius
+    1.1 r .. 1.1 r + ``fastens_margin_px``), the one with the smallest convex outline: the part lying
+    on the others (a magnet's ear around its screw, on the bay; a board's corner, inside the bay's
+    frame). Where no part covers that share, the part covering most of it, from
+    ``fastens_fallback_share`` (10 %) on (``params["fallback"]``; a found lid mask rounds off the
+    corners the lid screws sit in).
 ``wire_on(wire, part)``
     at least 30 % of the wire's skeleton points lie on ``part`` (its filled outline grown by the
     wire width).
@@ -244,18 +246,20 @@ def _screw_fastens(screws: list[Screw], masks: _Masks, cfg: RelationsConfig) -> 
         # the ring starts 10 % outside the found radius: refined radii are ~5 % off (sd), and a ring on
         # the head's own edge falls into the hole the head leaves in the part's mask
         pts = _ring(s.center_xy, r * 1.1, r * 1.1 + max(cfg.fastens_margin_px * masks.ref, 2.0 / masks.scale))
-        # visible masks do not overlap, so at most one part covers most of the ring; where found masks
-        # overlap (a head-contacts mask inside a bay mask), the smaller part is the one lying on the
-        # other, the one the screw holds down
+        # the part the screw holds down lies on the others around it, and found masks cut it short where
+        # it is narrow (a magnet's ear the head nearly fills, a board's corner the bay's mask takes): of
+        # the parts with a quarter of the ring, the one with the smallest convex outline (the platter,
+        # magnet or board inside the bay's frame; by visible pixels, a bay that shows only its frame
+        # around a board would be the smaller)
         best, share = -1, 0.0
         most, most_share = -1, 0.0
         for i, m in enumerate(masks.masks):
             cover = float(masks.sample(m, pts).mean())
-            if cover >= 0.5 and (best < 0 or masks.area[i] < masks.area[best]):
+            if cover >= cfg.fastens_share and (best < 0 or masks.hull_area(i) < masks.hull_area(best)):
                 best, share = i, cover
             if cover > most_share:
                 most, most_share = i, cover
-        # a screw holds something down: where no found mask covers half the ring (a lid's mask that
+        # a screw holds something down: where no found mask covers that share (a lid's mask that
         # rounds off the corners the lid screws sit in), the part covering most of it
         fallback = best < 0 and most >= 0 and most_share >= cfg.fastens_fallback_share
         if fallback:
