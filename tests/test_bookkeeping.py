@@ -251,3 +251,30 @@ def test_the_same_move_at_another_resolution_is_the_same_change():
     plain = BookkeepingConfig(reference_px=None)
     assert ("moved", "magnet_0") not in kinds(compare_scenes(base, moved, config=plain))
     assert ("moved", "magnet_0") in kinds(compare_scenes(big_base, big_moved, config=plain))
+
+
+def test_a_screw_nothing_could_have_removed_is_unseen_not_removed():
+    """Screws do not go by themselves: with an action given, a screw of the last look that is not found
+    again is removed only if the action was an unscrew, the part under it went or moved, or a part came
+    over it; after a failed grasp of the magnet, a bay screw the detector missed is 'unseen', and the
+    look is still unchanged."""
+    base, _, _ = drive_scene(12)
+    base = base.replace(wires=[], gaps=[])
+    lost = base.screws[1].id
+    assert lost != "screw_m"
+    cur = base.replace(screws=[s for s in base.screws if s.id != lost])
+    grasp = Affordance(name="grasp", target="magnet_0")
+    out = compare_scenes(base, cur, action=grasp)
+    assert kinds(out) == sorted([("unseen", lost), ("unchanged", ""), ("action_failed", "magnet_0")])
+    assert lost not in {s.id for s in out.screws}
+    # no action told, an unscrew (a cell may take out several per look), or the rule off: removed
+    for action, cfg in ((None, None), (Affordance(name="unscrew", target=base.screws[0].id), None),
+                        (grasp, BookkeepingConfig(screw_needs_cause=False))):
+        out = compare_scenes(base, cur, action=action, config=cfg)
+        assert ("removed", lost) in kinds(out) and ("unchanged", "") not in kinds(out)
+    # the magnet taken away with the screw on it: the screw went with its part
+    on_magnet = base.replace(predicates=[Predicate(name="screw_fastens", args=("screw_m", "magnet_0"))])
+    gone = base.replace(components=[c for c in base.components if c.id != "magnet_0"],
+                        screws=[s for s in base.screws if s.id != "screw_m"])
+    out = compare_scenes(on_magnet, gone, action=Affordance(name="remove", target="magnet_0"))
+    assert sorted(kinds(out)) == sorted([("removed", "magnet_0"), ("removed", "screw_m")])

@@ -14,7 +14,10 @@ across frames), and the report gets its ``changes``:
   on their own, so one found in view of the previous look was missed there);
 * ``moved``: a matched entity whose centre moved more than ``move_margin_m`` (world frame, when
   both looks have world coordinates) or ``move_margin_px`` (image);
-* ``unchanged``: nothing was added, removed or moved;
+* ``unseen``: with ``screw_needs_cause`` and an action given, a screw of the previous look not
+  found again where nothing could have removed it (the action was no unscrew, the part under its
+  head stayed, no part came over it): the detector missed it. It is no change;
+* ``unchanged``: nothing was added, removed or moved (``unseen`` screws aside);
 * ``action_failed``: the action given with the look (e.g. ``unscrew(screw_3)``) left its target in
   place and unmoved.
 
@@ -323,6 +326,7 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
         scale = float(np.mean(scales)) if scales else None
     part_shift: dict[str, np.ndarray] = {}  # prev component id -> its image shift, when it moved
     gone: list[np.ndarray] = []  # masks (previous look) of the parts removed or moved since
+    came: list[np.ndarray] = []  # masks (this look) of the parts added or moved since
     removed_parts: set[str] = set()  # previous component ids not found again
     for name in _LISTS:
         cur_list = getattr(cur, name)
@@ -358,6 +362,8 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
             gone = [pe.mask for i, pe in enumerate(prev_list) if getattr(pe, "mask", None) is not None
                     and (i not in matched or pe.id in part_shift)]
             removed_parts = {pe.id for i, pe in enumerate(prev_list) if i not in matched}
+            came = [e.mask for j, e in enumerate(cur_list) if getattr(e, "mask", None) is not None
+                    and (j not in partner or prev_list[partner[j][0]].id in part_shift)]
         out = []
         for j, e in enumerate(cur_list):
             if j in partner:
@@ -398,9 +404,13 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
             for i, pe in enumerate(prev_list):
                 pieces = name == "gaps" and _over_any(pe, cur_list, cfg)  # found in other pieces now
                 if i not in matched_prev and not _faint(pe, cfg) and not pieces:
-                    changes.append(Change(id="", change="removed", previous=pe.id, entity=pe.id, label=pe.label))
+                    unseen = name == "screws" and cfg.screw_needs_cause and action is not None and not (
+                        action.name == "unscrew" or host.get(pe.id) in removed_parts | set(part_shift)
+                        or _revealed(pe, gone) or _revealed(pe, came))
+                    changes.append(Change(id="", change="unseen" if unseen else "removed", previous=pe.id,
+                                          entity=pe.id, label=pe.label))
         new_lists[name] = Entities(out)
-    if prev is not None and not changes:
+    if prev is not None and all(c.change == "unseen" for c in changes):
         changes.append(Change(id="", change="unchanged"))
     if prev is not None and action is not None and action.target:
         target = action.target

@@ -400,6 +400,10 @@ class BookkeepingConfig(BlockConfig):
         True, description="a screw is 'added' only where a part of the previous look that covered it was removed "
         "or moved (a screw found at a place that was in view and where no part changed is one the previous look "
         "missed: it gets an id but is not a change)")
+    screw_needs_cause: bool = Field(
+        True, description="with an action given, a screw of the previous look not found again is 'removed' only if "
+        "something could have removed it: an unscrew action, the part under its head removed or moved, or a part "
+        "added or moved over it; else it is 'unseen' (the detector missed it), which is no change")
     screw_match_radii: float = Field(2.0, gt=0, description="screws further apart than this many head radii are two screws (after the shift of the part they fasten)")
 
 

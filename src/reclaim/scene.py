@@ -343,7 +343,8 @@ class Change(Entity):
     """What the bookkeeping noticed since the previous look."""
 
     kind: ClassVar[str] = "change"
-    KINDS: ClassVar[tuple[str, ...]] = ("added", "removed", "moved", "changed", "unchanged", "action_failed")
+    KINDS: ClassVar[tuple[str, ...]] = ("added", "removed", "moved", "changed", "unchanged", "action_failed",
+                                        "unseen")
 
     change: str = _f("str", default="unchanged", description="one of " + ", ".join(KINDS))
     entity: str | None = _f("str", optional=True, description="id of the entity concerned")
