@@ -401,11 +401,12 @@ def compare_scenes(prev: Scene | None, cur: Scene, *, config: BookkeepingConfig 
             out.append(e.replace(id=new_id))
         if prev is not None:
             matched_prev = {i for i, _, _ in pairs}
+            went = removed_parts | set(part_shift)  # parts of the last look removed or moved since
             for i, pe in enumerate(prev_list):
                 pieces = name == "gaps" and _over_any(pe, cur_list, cfg)  # found in other pieces now
                 if i not in matched_prev and not _faint(pe, cfg) and not pieces:
                     unseen = name == "screws" and cfg.screw_needs_cause and action is not None and not (
-                        action.name == "unscrew" or host.get(pe.id) in removed_parts | set(part_shift)
+                        action.name == "unscrew" or host.get(pe.id) in went
                         or _revealed(pe, gone) or _revealed(pe, came))
                     changes.append(Change(id="", change="unseen" if unseen else "removed", previous=pe.id,
                                           entity=pe.id, label=pe.label))
