@@ -194,8 +194,11 @@ class ScrewConfig(BlockConfig):
         True, description="with a known image scale, name the head type with the fixed-scale type classifier "
         "(crops of the same size in mm around each accepted screw's refined centre); off, or without a scale, "
         "the candidate classifier's type")
-    type_weights: str | None = Field(
-        None, description="fixed-scale head-type classifier weights; None = shipped (screw_types) when present")
+    type_weights: str | list[str] | None = Field(
+        None, description="fixed-scale head-type classifier weights, one file or several read together (the "
+        "weighted mean of their probabilities); None = the shipped one (screw_types) when present")
+    type_ensemble_weights: list[float] | None = Field(
+        None, description="weight of each head-type classifier of type_weights; None = equal")
     head_height_mm: float = Field(
         20.0, ge=0, le=500, description="height of the screw heads above the table assumed for their scale when "
         "the scale comes from the rig and no depth map or cloud gives each head's own (a 3.5-inch drive's heads "

@@ -34,3 +34,19 @@ def test_normalize_convention():
     from reclaim.nn.backbones import normalize
 
     assert np.allclose(normalize(np.array([[[127, 255, 0]]], np.uint8)), [[[0.0, 1.0, -127 / 128]]])
+
+
+@pytest.mark.parametrize("out_indices, dropped", [((1, 2, 3), 2), ((2, 3, 4), 0), ((1,), 5)])
+def test_trimmed_backbone_gives_the_same_features(out_indices, dropped):
+    """Blocks after the last output taken are dropped; the outputs do not change."""
+    from reclaim.nn.backbones import lite0_features, trim_unused_blocks
+
+    f = lite0_features(out_indices=out_indices).eval()
+    x = torch.from_numpy(np.random.default_rng().normal(size=(1, 3, 96, 128)).astype(np.float32))
+    with torch.no_grad():
+        want = f(x)
+        assert trim_unused_blocks(f) == dropped
+        got = f(x)
+    assert len(f.blocks) == 7 - dropped and len(got) == len(want)
+    for g, w in zip(got, want, strict=True):
+        assert torch.equal(g, w)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from reclaim.errors import ModelError
-from reclaim.screws.classify import Ensemble, Prediction, sweep_threshold
+from reclaim.screws.classify import Ensemble, Prediction, TypeEnsemble, sweep_threshold
 
 
 class _Fake:
@@ -30,6 +30,41 @@ def test_ensemble_is_the_weighted_mean():
     with pytest.raises(ModelError, match="no classifiers"):
         Ensemble([])
 
+
+
+class _FakeTyper:
+    """A fixed-scale head-type classifier that reads type ``k`` with probability ``p`` (rest on ``k + 1``)."""
+
+    def __init__(self, k, p, window_mm=6.4, size=96, version="t"):
+        self.k, self.p, self.window_mm, self.input_size, self.version, self.path = k, p, window_mm, size, version, version
+        self.cropped = 0
+
+    def crops(self, rgb, xy, r, mm_per_px=None):
+        self.cropped += 1
+        return np.zeros((len(xy), self.input_size, self.input_size, 3), np.uint8)
+
+    def predict(self, crops, radius_mm=None):
+        probs = np.zeros((len(crops), 13))
+        probs[:, 1 + self.k], probs[:, 2 + self.k] = self.p, 1 - self.p
+        return Prediction(probs, np.ones((len(crops), 3)))
+
+
+def test_type_ensemble_reads_the_weighted_mean_from_one_crop_per_head():
+    a, b = _FakeTyper(0, 0.6, version="a"), _FakeTyper(1, 0.9, version="b")  # a: T6 0.6 / T7 0.4; b: T7 0.9 / T8 0.1
+    e = TypeEnsemble([a, b])
+    crops = e.crops(np.zeros((50, 50, 3), np.uint8), np.zeros((3, 2)), np.ones(3), 0.1)
+    assert crops.shape == (3, 96, 96, 3) and a.cropped == 1 and b.cropped == 0
+    p = e.predict(crops)
+    assert p.type_probs[0, :3] == pytest.approx([0.3, 0.65, 0.05])  # neither member alone reads it this way
+    assert p.type_probs.argmax(axis=1).tolist() == [1, 1, 1]
+    assert TypeEnsemble([a, b], [3.0, 1.0]).predict(crops).type_probs[0, :3] == pytest.approx([0.45, 0.525, 0.025])
+    assert e.version == "a+b" and e.window_mm == 6.4
+    with pytest.raises(ModelError, match="must crop alike"):
+        TypeEnsemble([a, _FakeTyper(0, 0.5, window_mm=8.0)])
+    with pytest.raises(ModelError, match="2 classifiers but 3 weights"):
+        TypeEnsemble([a, b], [1, 1, 1])
+    with pytest.raises(ModelError, match="no classifiers"):
+        TypeEnsemble([])
 
 def test_threshold_sweep_picks_the_best_f1():
     rng = np.random.default_rng(0)
@@ -200,3 +235,31 @@ def test_training_keeps_the_best_epoch_and_trains_the_blocks_asked_for(tmp_path)
         train_classifier(data, data, out=tmp_path / "c", size=32, epochs=1, frozen_epochs=0, batch=16,
                          scale_dropout=0.0, init=shipped("screws"), progress=False, threads=1, keep_best="nope")
     assert not (tmp_path / "c" / "last.ckpt").exists()  # it failed before training
+
+
+def test_type_weights_may_name_several_files_read_together(tmp_path):
+    """``screws.type_weights`` takes one file or several; several are a TypeEnsemble, and an
+    ensemble of one model twice reads what the model reads."""
+    pytest.importorskip("torch")
+    from reclaim.config import ScrewConfig
+    from reclaim.nn.weights import shipped
+    from reclaim.screws import ScrewDetector
+    from reclaim.screws.classify import ScrewClassifier
+    from reclaim.screws.detector import load_typer
+
+    try:
+        path = str(shipped("screw_types"))
+    except ModelError:
+        pytest.skip("no shipped head-type classifier in this install")
+    one = load_typer(path)
+    assert isinstance(one, ScrewClassifier)
+    det = ScrewDetector(ScrewConfig(candidates="hough", type_weights=[path, path], type_ensemble_weights=[2.0, 1.0]))
+    assert isinstance(det.typer, TypeEnsemble) and det.typer.version == f"{one.version}+{one.version}"
+    rng = np.random.default_rng(int(np.random.SeedSequence().entropy % 10_000))
+    crops = rng.integers(0, 255, (4, one.input_size, one.input_size, 3), dtype=np.uint8)
+    rmm = rng.uniform(1.5, 3.0, 4)
+    np.testing.assert_allclose(det.typer.predict(crops, rmm).probs, one.predict(crops, rmm).probs, atol=1e-5)
+    with pytest.raises(ModelError, match="empty list"):
+        load_typer([])
+    with pytest.raises(ModelError, match="2 classifiers but 1 weights"):
+        load_typer([path, path], [1.0])

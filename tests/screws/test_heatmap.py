@@ -119,3 +119,28 @@ def test_the_proposer_works_at_the_scale_its_card_names(tmp_path):
     heat, _, s = hp.heat(rgb, mm_per_px=0.15)
     assert s == pytest.approx(0.5) and heat.shape == (-(-200 // STRIDE), -(-300 // STRIDE))
     assert hp.heat(rgb)[2] == pytest.approx(min(1.0, WORK_WIDTH / 600))
+
+
+def test_padding_inside_the_convolutions_changes_only_the_top_and_left_edges():
+    """``static_same_padding`` (what loading does): with one leading row and column every stride-2
+    layer sees an odd size, and TF "same" padding becomes the convolution's own. The outputs are
+    the even-sized network's, except near the top and left edges (the leading row's reach)."""
+    torch = pytest.importorskip("torch")
+    import copy
+
+    from reclaim.screws.heatmap import build_heatnet, static_same_padding
+
+    net = build_heatnet(pretrained=True).eval()
+    fast = copy.deepcopy(net)
+    assert static_same_padding(fast) == 5 and fast.lead == 1 and net.lead == 0
+    rng = np.random.default_rng()
+    x = torch.from_numpy(rng.normal(0, 0.5, (1, 3, 16 * int(rng.integers(20, 30)), 16 * int(rng.integers(30, 40))))
+                         .astype(np.float32))
+    with torch.no_grad():
+        want = net(x)
+        got = fast(torch.nn.functional.pad(x, (1, 0, 1, 0), mode="reflect"))
+    assert got.shape == want.shape
+    d = (got - want).abs()[0].amax(0).numpy()
+    edge = 48  # stride-4 cells: the leading row reaches 30-40 of them (measured); misaligned, all would differ by ~1
+    assert d[edge:, edge:].max() < 1e-3
+    assert d[:edge].max() > 1e-3  # the edge does differ: the test would see a change that reaches further

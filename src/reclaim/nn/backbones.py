@@ -20,7 +20,8 @@ import numpy as np
 
 from ..errors import ModelError, require
 
-__all__ = ["MEAN", "STD", "lite0_state_dict", "efficientnet_lite0", "lite0_features", "normalize", "to_tensor"]
+__all__ = ["MEAN", "STD", "lite0_state_dict", "efficientnet_lite0", "lite0_features", "trim_unused_blocks", "normalize",
+           "to_tensor"]
 
 MEAN = 127.0
 STD = 128.0
@@ -93,6 +94,22 @@ def lite0_features(pretrained: bool = True, out_indices: tuple[int, ...] = (1, 2
         if left:
             raise ModelError(f"EfficientNet-Lite0 features: {len(left)} tensors without weights, e.g. {left[:3]}")
     return model
+
+
+def trim_unused_blocks(features) -> int:
+    """Drop the blocks of a ``features_only`` backbone after the last one whose output is taken.
+
+    timm's ``EfficientNetFeatures`` runs every block whatever ``out_indices`` asks for: a backbone
+    read to stride 16 (the screw heatmap) still runs the stride-32 stages, a quarter of its time,
+    for nothing. The outputs are the same; the trimmed module no longer loads the full state dict,
+    so trim after loading the weights (inference only). Returns the number of blocks dropped.
+    """
+    keep = max(features._stage_out_idx) if features._stage_out_idx else 0  # output after block i: stage i + 1
+    if getattr(features, "feature_hooks", None) is not None or keep >= len(features.blocks):
+        return 0
+    dropped = len(features.blocks) - keep
+    features.blocks = features.blocks[:keep]
+    return dropped
 
 
 def normalize(rgb: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import ModelError, ShapeError, require
 from .dataset import CLASSES
 
-__all__ = ["ScrewClassifier", "Ensemble", "Prediction", "build_screwnet", "sweep_threshold"]
+__all__ = ["ScrewClassifier", "Ensemble", "TypeEnsemble", "Prediction", "build_screwnet", "sweep_threshold"]
 
 N_CLASSES = len(CLASSES)
 _REF_MM = 2.5
@@ -216,6 +216,63 @@ class Ensemble:
             probs = p.probs * (w / tot) if probs is None else probs + p.probs * (w / tot)
             offs = p.offset * (w / tot) if offs is None else offs + p.offset * (w / tot)
         return Prediction(probs, offs)
+
+
+@dataclass
+class TypeEnsemble:
+    """Fixed-scale head-type classifiers read together: the weighted mean of their probabilities.
+
+    The members must crop alike (the same ``input.window_mm`` and input size), so one crop per head
+    serves them all. It answers the calls the detector makes of one head-type classifier
+    (:meth:`crops`, :meth:`predict`, ``window_mm``, ``version``, ``path``).
+    """
+
+    members: Sequence[ScrewClassifier]
+    weights: Sequence[float] | None = None
+
+    def __post_init__(self) -> None:
+        if not self.members:
+            raise ModelError("head-type ensemble: no classifiers")
+        w = [1.0] * len(self.members) if self.weights is None else [float(x) for x in self.weights]
+        if len(w) != len(self.members):
+            raise ModelError(f"head-type ensemble: {len(self.members)} classifiers but {len(w)} weights")
+        if min(w) < 0 or sum(w) <= 0:
+            raise ModelError(f"head-type ensemble: weights must be >= 0 and not all 0, found {w}")
+        self.weights = w
+        first = self.members[0]
+        for m in self.members[1:]:
+            if (m.window_mm, m.input_size) != (first.window_mm, first.input_size):
+                raise ModelError(f"{m.path}: crops {m.window_mm} mm at {m.input_size} px, but {first.path} crops "
+                                 f"{first.window_mm} mm at {first.input_size} px; a head-type ensemble's members "
+                                 "must crop alike")
+
+    @property
+    def path(self) -> str:
+        return "+".join(m.path for m in self.members)
+
+    @property
+    def version(self) -> str:
+        return "+".join(m.version for m in self.members)
+
+    @property
+    def window_mm(self) -> float | None:
+        return self.members[0].window_mm
+
+    @property
+    def input_size(self) -> int:
+        return self.members[0].input_size
+
+    def crops(self, rgb: np.ndarray, center_xy: np.ndarray, radius: np.ndarray,
+              mm_per_px: float | np.ndarray | None = None) -> np.ndarray:
+        """The members' (common) input crops: see :meth:`ScrewClassifier.crops`."""
+        return self.members[0].crops(rgb, center_xy, radius, mm_per_px)
+
+    def predict(self, crops: np.ndarray, radius_mm: np.ndarray | None = None) -> Prediction:
+        """Weighted mean of the members' probabilities and offsets."""
+        tot = sum(self.weights)
+        parts = [(m.predict(crops, radius_mm), w / tot) for m, w in zip(self.members, self.weights, strict=True)
+                 if w > 0]
+        return Prediction(sum(p.probs * w for p, w in parts), sum(p.offset * w for p, w in parts))
 
 
 def sweep_threshold(scores: np.ndarray, is_screw: np.ndarray, *, lo: float = 0.05, hi: float = 0.95,

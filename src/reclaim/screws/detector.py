@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -22,11 +22,11 @@ import numpy as np
 from ..config import ScrewConfig
 from ..errors import CalibrationError, ModelError
 from ..scene import Entities, Observation, Screw
-from .classify import Ensemble, Prediction, ScrewClassifier
+from .classify import Ensemble, Prediction, ScrewClassifier, TypeEnsemble
 from .propose import Candidates, circle_iou, crop_candidates, find_candidates, merge_candidates, resolve_roi
 from .types import NAMES, bit_for
 
-__all__ = ["ScrewDetector", "rig_mm_per_px", "head_scales", "head_scale_fn", "nms_circles"]
+__all__ = ["ScrewDetector", "load_typer", "rig_mm_per_px", "head_scales", "head_scale_fn", "nms_circles"]
 
 
 _POOL: ThreadPoolExecutor | None = None
@@ -157,6 +157,27 @@ def nms_circles(center_xy: np.ndarray, radius: np.ndarray, score: np.ndarray, *,
     return np.array(keep, np.int64)
 
 
+def load_typer(paths: str | Sequence[str] | None = None, weights: Sequence[float] | None = None
+               ) -> ScrewClassifier | TypeEnsemble | None:
+    """The fixed-scale head-type classifier: the weights file(s) ``paths`` (several: a
+    :class:`TypeEnsemble` with ``weights``), or None for the shipped ``screw_types`` (None when this
+    install has none, and the candidate classifier names the types).
+    """
+    if paths is None:
+        from ..nn.weights import WEIGHTS_DIR
+
+        if not (WEIGHTS_DIR / "screw_types.safetensors").is_file():
+            return None
+        members = [ScrewClassifier.load(None, name="screw_types")]
+    else:
+        members = [ScrewClassifier.load(p, name="screw_types") for p in ([paths] if isinstance(paths, str) else paths)]
+        if not members:
+            raise ModelError("screws.type_weights: an empty list (leave it out for the shipped head-type classifier)")
+    if len(members) == 1 and weights is None:
+        return members[0]
+    return TypeEnsemble(members, weights)
+
+
 class ScrewDetector:
     """Screws in a photo, with head type, bit and score.
 
@@ -171,7 +192,7 @@ class ScrewDetector:
     """
 
     def __init__(self, cfg: ScrewConfig | None = None, *, ensemble: Ensemble | None = None,
-                 heatmap: Any = None, typer: ScrewClassifier | None = None) -> None:
+                 heatmap: Any = None, typer: ScrewClassifier | TypeEnsemble | None = None) -> None:
         self.cfg = cfg or ScrewConfig()
         if ensemble is None:
             paths = self.cfg.weights or [None]
@@ -193,12 +214,7 @@ class ScrewDetector:
                 self.heatmap = None  # no shipped heatmap in this install: Hough alone
         self.typer = typer
         if typer is None and self.cfg.type_classifier:
-            try:
-                self.typer = ScrewClassifier.load(self.cfg.type_weights, name="screw_types")
-            except ModelError:
-                if self.cfg.type_weights is not None:
-                    raise
-                self.typer = None  # no shipped type classifier in this install: the candidate classifier's types
+            self.typer = load_typer(self.cfg.type_weights, self.cfg.type_ensemble_weights)
         if self.typer is not None and self.typer.window_mm is None:
             raise ModelError(f"{self.typer.path}: not a fixed-scale head-type classifier (its card has no "
                              "input.window_mm)")
@@ -379,7 +395,8 @@ class ScrewDetector:
         return Entities(out)
 
     def _head_types(self, rgb: np.ndarray, xy: np.ndarray, rr: np.ndarray, mm_per_px: float | np.ndarray | None,
-                    views: int, typer: ScrewClassifier | None, view: tuple[np.ndarray, float]) -> np.ndarray:
+                    views: int, typer: ScrewClassifier | TypeEnsemble | None, view: tuple[np.ndarray, float]
+                    ) -> np.ndarray:
         """Head-type probabilities of refined circles: by the fixed-scale ``typer`` from ``rgb`` (or
         the ensemble, from its ``view`` of it, when None), averaged over ``views`` turned/mirrored
         copies of each crop (one batch); ``mm_per_px`` is the image's scale or one per circle.

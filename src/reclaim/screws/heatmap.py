@@ -22,7 +22,8 @@ import numpy as np
 from ..errors import ModelError, require
 from .propose import Candidates
 
-__all__ = ["build_heatnet", "HeatmapProposer", "heatmap_targets", "WORK_MM_PER_PX", "WORK_WIDTH", "STRIDE"]
+__all__ = ["build_heatnet", "HeatmapProposer", "heatmap_targets", "static_same_padding", "WORK_MM_PER_PX", "WORK_WIDTH",
+           "STRIDE"]
 
 WORK_MM_PER_PX = 0.22
 WORK_WIDTH = 768
@@ -48,14 +49,53 @@ def build_heatnet(*, pretrained: bool = True, width: int = 48):
             with torch.no_grad():
                 self.out.bias[0] = -4.0  # rare positives: start near p = 0.02
 
+        #: leading rows and columns of each feature level that are not the image's (see
+        #: :func:`static_same_padding`): 1 after it, 0 as built
+        lead = 0
+
         def forward(self, x):  # noqa: D102
             c4, c8, c16 = self.backbone(x)
+            if self.lead:
+                c4, c8, c16 = (c[..., self.lead:, self.lead:] for c in (c4, c8, c16))
             p = self.lat[2](c16)
             p = self.lat[1](c8) + F.interpolate(p, size=c8.shape[-2:], mode="nearest")
             p = self.lat[0](c4) + F.interpolate(p, size=c4.shape[-2:], mode="nearest")
             return self.out(self.fuse(p))
 
     return HeatNet()
+
+
+def static_same_padding(model: Any) -> int:
+    """Give the heatmap network's stride-2 convolutions their padding inside the convolution.
+
+    TensorFlow's "same" padding, which the Lite0 weights were trained with, pads an even-sized input
+    by 0 before and 1 after (k = 3): timm pads a copy of the input for it (``F.pad``), which for the
+    expanded 96-channel map at half the photo's scale costs a quarter of the network's time. On an
+    odd-sized input the same rule pads (k - 1) / 2 on both sides, which the convolution does itself
+    without a copy. So the photo gets one leading row and column (the image is (16 m + 1) cells on
+    each side, :meth:`HeatmapProposer.heat`) and every stride-2 layer sees an odd size: each feature
+    level is then the even-sized network's level with one leading row and column, which
+    ``HeatNet.forward`` drops (``lead``). Away from the top and left edges the outputs are the same
+    (tested); within a few cells of them they differ as the edge padding does.
+
+    Returns:
+        The number of convolutions replaced.
+    """
+    torch = require("torch", "ml")
+    from timm.layers import Conv2dSame
+
+    n = 0
+    for parent in list(model.modules()):
+        for name, c in list(parent.named_children()):
+            if isinstance(c, Conv2dSame) and tuple(c.stride) == (2, 2):
+                k, d = c.kernel_size, c.dilation
+                conv = torch.nn.Conv2d(c.in_channels, c.out_channels, k, 2, padding=((k[0] - 1) * d[0] // 2,
+                                       (k[1] - 1) * d[1] // 2), dilation=d, groups=c.groups, bias=c.bias is not None)
+                conv.weight, conv.bias = c.weight, c.bias
+                setattr(parent, name, conv)
+                n += 1
+    model.lead = 1
+    return n
 
 
 def heatmap_targets(shape_hw: tuple[int, int], centers: np.ndarray, radii: np.ndarray
@@ -120,8 +160,11 @@ class HeatmapProposer:
         except RuntimeError as exc:
             raise ModelError(f"{path}: weights do not fit the screw heatmap ({exc})") from exc
         model.eval()
+        from ..nn.backbones import trim_unused_blocks
         from ..nn.fuse import fold_batchnorm
 
+        trim_unused_blocks(model.backbone)  # read to stride 16: the stride-32 stages are not run
+        static_same_padding(model)  # odd-sized inputs, padding inside the convolutions (heat() pads for it)
         fold_batchnorm(model)  # batch norms folded into their convolutions: same outputs, less CPU time
         # NHWC convolutions: about half the CPU time of NCHW for this network, same outputs
         model = model.to(memory_format=torch.channels_last)
@@ -148,8 +191,9 @@ class HeatmapProposer:
         small = cv2.resize(np.ascontiguousarray(rgb[..., :3]), (w, h),
                            interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
         ph, pw = (-h) % 16, (-w) % 16
-        if ph or pw:
-            small = cv2.copyMakeBorder(small, 0, ph, 0, pw, cv2.BORDER_REFLECT)
+        lead = int(getattr(self.model, "lead", 0))  # one leading row and column: see static_same_padding
+        if ph or pw or lead:
+            small = cv2.copyMakeBorder(small, lead, ph, lead, pw, cv2.BORDER_REFLECT)
         with torch.inference_mode():
             out = self.model(to_tensor(small).contiguous(memory_format=torch.channels_last))[0].numpy()
         hh, ww = -(-h // STRIDE), -(-w // STRIDE)
