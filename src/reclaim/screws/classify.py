@@ -179,6 +179,18 @@ class ScrewClassifier:
         return self.predict(crops, radius_mm).type_probs
 
 
+def _member_weights(members: Sequence[Any], weights: Sequence[float] | None, what: str) -> list[float]:
+    """The members' weights checked (equal when None): one per member, >= 0, not all 0."""
+    if not members:
+        raise ModelError(f"{what}: no classifiers")
+    w = [1.0] * len(members) if weights is None else [float(x) for x in weights]
+    if len(w) != len(members):
+        raise ModelError(f"{what}: {len(members)} classifiers but {len(w)} weights")
+    if min(w) < 0 or sum(w) <= 0:
+        raise ModelError(f"{what}: weights must be >= 0 and not all 0, found {w}")
+    return w
+
+
 @dataclass
 class Ensemble:
     """Weighted classifiers. ``score = sum(w_i * p_i) / sum(w_i)``; a screw when ``score >= threshold``.
@@ -192,14 +204,7 @@ class Ensemble:
     threshold: float = 0.5
 
     def __post_init__(self) -> None:
-        if not self.members:
-            raise ModelError("screw ensemble: no classifiers")
-        w = [1.0] * len(self.members) if self.weights is None else [float(x) for x in self.weights]
-        if len(w) != len(self.members):
-            raise ModelError(f"screw ensemble: {len(self.members)} classifiers but {len(w)} weights")
-        if min(w) < 0 or sum(w) <= 0:
-            raise ModelError(f"screw ensemble: weights must be >= 0 and not all 0, found {w}")
-        self.weights = w
+        self.weights = _member_weights(self.members, self.weights, "screw ensemble")
 
     @property
     def version(self) -> str:
@@ -231,14 +236,7 @@ class TypeEnsemble:
     weights: Sequence[float] | None = None
 
     def __post_init__(self) -> None:
-        if not self.members:
-            raise ModelError("head-type ensemble: no classifiers")
-        w = [1.0] * len(self.members) if self.weights is None else [float(x) for x in self.weights]
-        if len(w) != len(self.members):
-            raise ModelError(f"head-type ensemble: {len(self.members)} classifiers but {len(w)} weights")
-        if min(w) < 0 or sum(w) <= 0:
-            raise ModelError(f"head-type ensemble: weights must be >= 0 and not all 0, found {w}")
-        self.weights = w
+        self.weights = _member_weights(self.members, self.weights, "head-type ensemble")
         first = self.members[0]
         for m in self.members[1:]:
             if (m.window_mm, m.input_size) != (first.window_mm, first.input_size):
