@@ -85,6 +85,18 @@ def test_added_and_world_margin():
     assert sorted(c.change for c in out.changes).count("moved") == len(prev.screws)
 
 
+
+def test_the_default_margin_sees_a_lever_move_and_not_the_masks_noise():
+    """The magnet's lever moves it 6 mm and the found masks measure that within ~1 mm; a part that
+    stayed measures under 0.5 mm (docs/relations.md, session 21): the default margin lies between."""
+    base, _, _ = drive_scene(5)
+    prev = base.replace(wires=[], gaps=[])
+    prev = prev.replace(screws=[s.replace(world_xyz=(0.02 * i, 0, 0)) for i, s in enumerate(prev.screws)])
+    for shift, moved in ((0.0049, True), (0.0005, False)):
+        cur = prev.replace(screws=[s.replace(world_xyz=s.world_xyz + np.array([0, shift, 0])) for s in prev.screws])
+        out = compare_scenes(prev, cur, config=BookkeepingConfig(screw_needs_reveal=False))
+        assert [c.change for c in out.changes].count("moved") == (len(prev.screws) if moved else 0), shift
+
 def drive_with_cover(seed, rows, cols, cid, label):
     """A drive scene without wires and gaps, and a part covering its top-left rows x cols pixels."""
     base, _, _ = drive_scene(seed)

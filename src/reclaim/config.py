@@ -388,7 +388,9 @@ class BookkeepingConfig(BlockConfig):
     """Comparison of each report with the previous one."""
 
     enabled: bool = Field(True, description="keep book of changes")
-    move_margin_m: float = Field(0.005, ge=0, description="a part moved if its centre shifted more (m)")
+    move_margin_m: float = Field(
+        0.003, ge=0, description="a part moved if its centre shifted more (m; the found masks' shift is within "
+        "about 1 mm of the truth's on rendered drives, a part that stayed measures under 0.5 mm)")
     move_margin_px: float = Field(15.0, ge=0, description="the same in pixels when no world frame is known")
     match_iou: float = Field(0.3, ge=0, le=1, description="minimum mask IoU to match a part between looks")
     window_s: float = Field(300.0, ge=0, description="compare with the previous look if taken within this (s); else new primary frame")
