@@ -203,6 +203,10 @@ class ScrewConfig(BlockConfig):
         20.0, ge=0, le=500, description="height of the screw heads above the table assumed for their scale when "
         "the scale comes from the rig and no depth map or cloud gives each head's own (a 3.5-inch drive's heads "
         "stand 10-30 mm up); a scale given by hand (--mm-per-px) is taken as the heads' own")
+    hole_depth_mm: float | None = Field(
+        2.0, gt=0, description="with a depth map or cloud, an accepted screw whose inside lies more than this below "
+        "the ring around it (mm) is an empty threaded hole, not a screw: heads sit on their part or stand above it "
+        "(-1.5 to +2 mm on rendered drives), empty holes go down (88 % more than 2 mm); None = off")
     refine_passes: int = Field(
         2, ge=1, le=4, description="classifier passes: later ones re-crop accepted screws on their refined circles")
     classify_mm_per_px: float | None = Field(

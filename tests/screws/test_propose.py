@@ -229,3 +229,36 @@ def test_head_scale_without_depth_is_the_rigs_on_a_plane_above_the_table():
     assert with_depth == pytest.approx(np.where(np.isfinite(own), own, got))
     assert head_scale_fn(obs, head_height_mm=25.0, use_depth=False)(xy, r) == pytest.approx(got)
     assert np.isnan(head_scale_fn(dataclasses.replace(bare, rig=None))(xy, r)).all()
+
+
+@pytest.mark.parametrize("sensor", ["rgbd", "thesis"])
+def test_head_relief_tells_empty_holes_from_heads(sensor):
+    """On open drives whose clamp and magnet screws were taken out, the empty holes go down into the
+    depth map (RGB-D) and the heads do not; the stereo cloud (thesis rig) never reads a head as a hole."""
+    from reclaim.config import ScrewConfig
+    from reclaim.screws.detector import head_relief
+    from reclaim.synth.hdd import Edit
+    from reclaim.synth.render import render
+
+    rng = np.random.default_rng()
+    screws, holes = [], []
+    for _ in range(30):
+        if len(screws) >= 12 and len(holes) >= 12:
+            break
+        r = render(rng, "hdd", size=(691, 493), stage="lid_off", sensor=sensor,
+                   edit=Edit(unscrew=frozenset({"platters_clamp", "magnet"})))
+        img, cloud = r.observation, None
+        if sensor == "thesis":  # the image look without depth, and the stereo camera's cloud look
+            img, cloud = dataclasses.replace(img, depth=None), r.stereo
+        for kind, want in (("screw", screws), ("hole_", holes)):
+            ts = [s for s in r.truth.screws if (s.label == "screw" if kind == "screw" else s.id.startswith(kind))]
+            if ts:
+                want.extend(head_relief(img, np.array([s.center_xy for s in ts]), np.array([s.radius_px for s in ts]),
+                                        cloud_obs=cloud))
+    screws, holes = np.array(screws), np.array(holes)
+    deep = ScrewConfig().hole_depth_mm
+    assert len(screws) >= 12 and len(holes) >= 12
+    assert (screws[np.isfinite(screws)] < -deep).mean() <= 0.03
+    if sensor == "rgbd":
+        # the sensor sees into a fifth of the holes too little (dropouts): unknown, the hole stays a candidate
+        assert np.isfinite(holes).mean() >= 0.6 and (holes[np.isfinite(holes)] < -deep).mean() >= 0.7

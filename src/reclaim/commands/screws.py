@@ -258,8 +258,9 @@ def evaluate(
     out: Annotated[Path, typer.Option("--out", help="folder of the figures")] = Path("out/eval_screws"),
     weights: Annotated[list[Path] | None, typer.Option("--weights", help="ensemble member (repeatable)")] = None,
     no_scale: Annotated[bool, typer.Option("--no-scale", help="hide the image scale from the classifier")] = False,
-    no_depth: Annotated[bool, typer.Option("--no-depth", help="read head types at the scale head_height_mm above "
-                                           "the table, not at each head's scale from the rendered depth")] = False,
+    no_depth: Annotated[bool, typer.Option("--no-depth", help="the photo and its scale alone: head types at the "
+                                           "scale head_height_mm above the table, not at each head's scale "
+                                           "from the rendered depth, and no hole test on the depth")] = False,
     size: Annotated[str, typer.Option(help="render size WIDTHxHEIGHT")] = "1382x986",
     as_json: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
@@ -280,7 +281,7 @@ def evaluate(
         curves[f"synthetic {family}"] = r.pop("curve")
         results["synthetic"] = r
     if unscrewed:
-        results["unscrewed"] = ev.evaluate_unscrewed(det, range(seed, seed + unscrewed))
+        results["unscrewed"] = ev.evaluate_unscrewed(det, range(seed, seed + unscrewed), use_depth=not no_depth)
     sets = {}
     if boxes is not None:
         sets["boxes"] = ev.read_box_lines(boxes, root=images)

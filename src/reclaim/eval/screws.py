@@ -236,14 +236,15 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
 
     With ``use_scale`` the detector has the table-plane scale, as from a calibration; with
     ``use_depth`` as well, head types are read at each head's own scale from the render's (noisy)
-    depth map, as the pipeline does with a depth map or cloud (:func:`~reclaim.screws.detector.head_scales`);
+    depth map, as the pipeline does with a depth map or cloud (:func:`~reclaim.screws.detector.head_scales`),
+    and a circle going down into the depth map is an empty hole (:func:`~reclaim.screws.detector.head_relief`);
     without it, at the scale ``head_height_mm`` above the table (the detector's config).
 
     Returns AP50 of screw detection (class-agnostic), mean IoU of the matched detections, type
     accuracy on the detected screws, the candidates' recall and mean IoU, the thesis' pipeline
     accuracy, the per-type AP, and the precision-recall curves.
     """
-    from ..screws.detector import head_scale_fn
+    from ..screws.detector import head_relief_fn, head_scale_fn
     from ..screws.types import head_type
     from ..synth import render_scene
 
@@ -269,7 +270,8 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
             c_iou.append(mi * h)
         head = head_scale_fn(obs, head_height_mm=float(getattr(detector.cfg, "head_height_mm", 0.0)),
                              use_depth=use_depth) if use_scale else None
-        screws = detector.detect(obs.rgb, mm_per_px=mpp, head_scale=head)
+        relief = head_relief_fn(obs) if use_scale and use_depth else None
+        screws = detector.detect(obs.rgb, mm_per_px=mpp, head_scale=head, head_relief=relief)
         p = Boxes.from_screws(screws)
         p.labels = np.array([head_type(x).name if x != "screw" else x for x in p.labels], dtype=object)
         preds.append(p)
@@ -301,9 +303,12 @@ def evaluate_synthetic(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
 
 
 def evaluate_unscrewed(detector: Any, seeds: Iterable[int], *, size: tuple[int, int] = (1382, 986),
-                       unscrew: tuple[str, ...] = ("platters_clamp", "magnet", "head_contacts")) -> dict[str, Any]:
+                       unscrew: tuple[str, ...] = ("platters_clamp", "magnet", "head_contacts"),
+                       use_depth: bool = False) -> dict[str, Any]:
     """Open drives whose screws on ``unscrew`` parts were taken out: the empty holes left where
-    they were (the artefacts above all not to take for screws) and the screws still in.
+    they were (the artefacts above all not to take for screws) and the screws still in. With
+    ``use_depth`` the detector also has the render's depth map (heads at their own scale, and
+    circles that go down are holes, as in the pipeline); without it, the photo and its scale alone.
 
     Returns the holes, how many a detection claims as a screw (its centre within 0.6 hole radii,
     at least 3 px), the remaining screws and their recall, and the AP50 on the remaining screws.
@@ -318,7 +323,10 @@ def evaluate_unscrewed(detector: Any, seeds: Iterable[int], *, size: tuple[int, 
                    edit=Edit(unscrew=frozenset(unscrew)))
         truth = r.truth
         mpp = float(truth.metadata["mm_per_px_table"])
-        det = detector.detect(r.observation.rgb, mm_per_px=mpp)
+        if use_depth:
+            det = detector.run(r.observation)
+        else:
+            det = detector.detect(r.observation.rgb, mm_per_px=mpp)
         hole = [a for a in truth.screws if a.id.startswith("hole_")]
         holes += len(hole)
         if len(det):

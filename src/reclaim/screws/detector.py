@@ -26,7 +26,8 @@ from .classify import Ensemble, Prediction, ScrewClassifier, TypeEnsemble
 from .propose import Candidates, circle_iou, crop_candidates, find_candidates, merge_candidates, resolve_roi
 from .types import NAMES, bit_for
 
-__all__ = ["ScrewDetector", "load_typer", "rig_mm_per_px", "head_scales", "head_scale_fn", "nms_circles"]
+__all__ = ["ScrewDetector", "load_typer", "rig_mm_per_px", "head_scales", "head_scale_fn", "head_relief",
+           "head_relief_fn", "nms_circles"]
 
 
 _POOL: ThreadPoolExecutor | None = None
@@ -72,6 +73,37 @@ def rig_mm_per_px(obs: Observation, *, height_m: float = 0.0) -> float | None:
         return None  # without it (a programming error still raises: it once hid a wrong keyword here)
 
 
+def _head_depths(obs: Observation, xy: np.ndarray, r: np.ndarray, rings: Sequence[tuple[float, int]],
+                 cloud_obs: Observation | None = None) -> tuple[np.ndarray | None, Any]:
+    """Camera depth (m, NaN where unknown) at points around each circle: per ``(share, n)`` of
+    ``rings``, ``n`` points at ``share`` of its radius (n = 1: the centre), from ``obs.depth`` or
+    ``cloud_obs`` through the rig; (N, K) and the RGB camera, or (None, None) without either.
+    """
+    rig = obs.rig
+    cloud = cloud_obs.cloud if cloud_obs is not None else None
+    if not len(xy) or rig is None or rig.rgb_camera not in rig.cameras or (obs.depth is None and cloud is None):
+        return None, None
+    from ..geometry import Projector
+
+    proj = Projector.from_rig(rig)
+    offs = []
+    for share, n in rings:
+        ang = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+        offs.append(share * np.column_stack([np.cos(ang), np.sin(ang)]) if n > 1 else np.zeros((1, 2)))
+    ring = np.concatenate(offs)
+    pts = xy[:, None, :] + r[:, None, None] * ring[None]
+    angle = float(obs.table_angle_deg or 0.0)
+    cloud_angle = float(cloud_obs.table_angle_deg or 0.0) if cloud_obs is not None else angle
+    try:
+        lifted = proj.lift(pts.reshape(-1, 2), rig.rgb_camera, angle_deg=angle, depth_map=obs.depth, cloud=cloud,
+                           cloud_frame=rig.cloud_frame, cloud_angle_deg=cloud_angle, frame=rig.rgb_camera,
+                           frame_angle_deg=angle)
+    except (CalibrationError, ValueError, np.linalg.LinAlgError):
+        return None, None
+    z = np.where(np.isin(lifted.source, ["depth", "cloud"]), lifted.camera_points[:, 2], np.nan)
+    return z.reshape(len(xy), -1), proj.camera(rig.rgb_camera)
+
+
 def head_scales(obs: Observation, center_xy: np.ndarray, radius_px: np.ndarray, *,
                 cloud_obs: Observation | None = None, min_samples: int = 3) -> np.ndarray:
     """Millimetres per pixel at each screw head, from the head's own distance to the camera.
@@ -88,26 +120,9 @@ def head_scales(obs: Observation, center_xy: np.ndarray, radius_px: np.ndarray, 
     xy = np.asarray(center_xy, np.float64).reshape(-1, 2)
     r = np.broadcast_to(np.asarray(radius_px, np.float64), (len(xy),))
     out = np.full(len(xy), np.nan)
-    rig = obs.rig
-    cloud = cloud_obs.cloud if cloud_obs is not None else None
-    if not len(xy) or rig is None or rig.rgb_camera not in rig.cameras or (obs.depth is None and cloud is None):
+    z, cam = _head_depths(obs, xy, r, ((0.0, 1), (0.5, 8)), cloud_obs)
+    if z is None:
         return out
-    from ..geometry import Projector
-
-    proj = Projector.from_rig(rig)
-    cam = proj.camera(rig.rgb_camera)
-    ang = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
-    ring = np.concatenate([[[0.0, 0.0]], np.column_stack([np.cos(ang), np.sin(ang)])])  # (9, 2)
-    pts = xy[:, None, :] + 0.5 * r[:, None, None] * ring[None]
-    angle = float(obs.table_angle_deg or 0.0)
-    cloud_angle = float(cloud_obs.table_angle_deg or 0.0) if cloud_obs is not None else angle
-    try:
-        lifted = proj.lift(pts.reshape(-1, 2), rig.rgb_camera, angle_deg=angle, depth_map=obs.depth, cloud=cloud,
-                           cloud_frame=rig.cloud_frame, cloud_angle_deg=cloud_angle, frame=rig.rgb_camera,
-                           frame_angle_deg=angle)
-    except (CalibrationError, ValueError, np.linalg.LinAlgError):
-        return out
-    z = np.where(np.isin(lifted.source, ["depth", "cloud"]), lifted.camera_points[:, 2], np.nan).reshape(len(xy), -1)
     enough = np.isfinite(z).sum(axis=1) >= min_samples
     if not enough.any():
         return out
@@ -118,6 +133,30 @@ def head_scales(obs: Observation, center_xy: np.ndarray, radius_px: np.ndarray, 
     dy = np.linalg.norm(cam.unproject(xy + [0.0, 1.0], zm) - p0, axis=1)
     out = 500.0 * (dx + dy)
     out[~(np.isfinite(out) & (out > 0))] = np.nan
+    return out
+
+
+def head_relief(obs: Observation, center_xy: np.ndarray, radius_px: np.ndarray, *,
+                cloud_obs: Observation | None = None, min_samples: int = 5) -> np.ndarray:
+    """How far each circle's inside stands out of what lies around it (mm; NaN where unknown).
+
+    The median depth of the centre and 16 points at 0.3 and 0.6 of the radius, against that of 32
+    points at 1.4 and 1.8 radii (``obs.depth`` or ``cloud_obs`` through the rig). A screw head sits on
+    or stands above its part (a countersunk one is flush): -1.5 to +2 mm on rendered drives, measured
+    on their true circles and depth. An empty threaded hole goes down: -1.7 to -5.5 mm, 88 % of them
+    under -2 mm. The cloud's nearest front-most point in a narrow hole may be its rim, so there a
+    hole reads shallower, never deeper.
+    """
+    xy = np.asarray(center_xy, np.float64).reshape(-1, 2)
+    r = np.broadcast_to(np.asarray(radius_px, np.float64), (len(xy),))
+    out = np.full(len(xy), np.nan)
+    z, _ = _head_depths(obs, xy, r, ((0.0, 1), (0.3, 8), (0.6, 8), (1.4, 16), (1.8, 16)), cloud_obs)
+    if z is None:
+        return out
+    inner, outer = z[:, :17], z[:, 17:]
+    ok = (np.isfinite(inner).sum(axis=1) >= min_samples) & (np.isfinite(outer).sum(axis=1) >= min_samples)
+    if ok.any():
+        out[ok] = (np.nanmedian(outer[ok], axis=1) - np.nanmedian(inner[ok], axis=1)) * 1000.0
     return out
 
 
@@ -139,6 +178,16 @@ def head_scale_fn(obs: Observation, *, cloud_obs: Observation | None = None, hea
         return np.where(np.isfinite(h), h, fallback)
 
     return head
+
+
+def head_relief_fn(obs: Observation, *, cloud_obs: Observation | None = None
+                   ) -> Callable[[np.ndarray, np.ndarray], np.ndarray] | None:
+    """``(centres, radii) -> (N,)`` :func:`head_relief` for :meth:`ScrewDetector.detect`, or None
+    when ``obs`` has neither a depth map nor a cloud with a rig.
+    """
+    if obs.rig is None or (obs.depth is None and (cloud_obs is None or cloud_obs.cloud is None)):
+        return None
+    return lambda xy, r: head_relief(obs, xy, r, cloud_obs=cloud_obs)
 
 
 def nms_circles(center_xy: np.ndarray, radius: np.ndarray, score: np.ndarray, *, iou: float = 0.4) -> np.ndarray:
@@ -297,7 +346,8 @@ class ScrewDetector:
     def detect(self, rgb: np.ndarray, *, mm_per_px: float | None = None,
                roi_xyxy: tuple[float, float, float, float] | None = None, keep_all: bool = False,
                head_scale: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
-               track: np.ndarray | None = None) -> Entities:
+               track: np.ndarray | None = None,
+               head_relief: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> Entities:
         """Screws in ``rgb`` (H, W, 3 uint8) as :class:`Screw` entities, strongest first.
 
         Args:
@@ -311,6 +361,9 @@ class ScrewDetector:
             track: (K, 3) centres and radii (x, y, r in pixels) of the screws of the previous look:
                 a candidate whose refined centre lies within the larger of the two radii of one of
                 them is a screw from ``cfg.track_threshold`` on (hysteresis).
+            head_relief: ``(centres, radii) -> (N,)`` mm each accepted circle's inside stands out of
+                its surroundings (NaN: not known), e.g. :func:`head_relief` from a depth map; one
+                more than ``cfg.hole_depth_mm`` down is an empty hole, not a screw.
         """
         t0 = time.perf_counter()
         cands = self.candidates(rgb, mm_per_px=mm_per_px, roi_xyxy=roi_xyxy)
@@ -354,6 +407,14 @@ class ScrewDetector:
             if not len(acc):
                 break
             look_again(acc)
+        # an empty threaded hole goes down where a head sits on its part or stands above it
+        if head_relief is not None and self.cfg.hole_depth_mm is not None and len(acc):
+            rel = np.asarray(head_relief(xy[acc], rr[acc]), np.float64).reshape(-1)
+            if rel.shape != (len(acc),):
+                raise ValueError(f"head_relief: expected one value per accepted screw ({len(acc)}), found {rel.shape}")
+            hole = np.isfinite(rel) & (rel < -self.cfg.hole_depth_mm)
+            is_screw[acc[hole]] = False
+            acc = acc[~hole]
         typer = self.typer if mm_per_px else None
         # each head's own scale where its depth is known (a lid screw stands ~3 cm nearer the camera
         # than the table the calibration's scale is for)
@@ -424,7 +485,8 @@ class ScrewDetector:
         elsewhere at the scale ``head_height_mm`` above the table; ``track``: see :meth:`detect`.
         """
         head = head_scale_fn(obs, cloud_obs=cloud_obs, head_height_mm=self.cfg.head_height_mm)
-        return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs), head_scale=head, track=track)
+        return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs), head_scale=head, track=track,
+                           head_relief=head_relief_fn(obs, cloud_obs=cloud_obs))
 
 
 
