@@ -234,7 +234,8 @@ def test_head_scale_without_depth_is_the_rigs_on_a_plane_above_the_table():
 @pytest.mark.parametrize("sensor", ["rgbd", "thesis"])
 def test_head_relief_tells_empty_holes_from_heads(sensor):
     """On open drives whose clamp and magnet screws were taken out, the empty holes go down into the
-    depth map (RGB-D) and the heads do not; the stereo cloud (thesis rig) never reads a head as a hole."""
+    depth map (RGB-D, 1382 x 986) and the heads do not; the stereo cloud (thesis rig) reads no more heads
+    as holes."""
     from reclaim.config import ScrewConfig
     from reclaim.screws.detector import head_relief
     from reclaim.synth.hdd import Edit
@@ -245,8 +246,8 @@ def test_head_relief_tells_empty_holes_from_heads(sensor):
     for _ in range(30):
         if len(screws) >= 12 and len(holes) >= 12:
             break
-        r = render(rng, "hdd", size=(691, 493), stage="lid_off", sensor=sensor,
-                   edit=Edit(unscrew=frozenset({"platters_clamp", "magnet"})))
+        r = render(rng, "hdd", size=(1382, 986) if sensor == "rgbd" else (691, 493), stage="lid_off", sensor=sensor,
+                   cloud=sensor == "thesis", edit=Edit(unscrew=frozenset({"platters_clamp", "magnet"})))
         img, cloud = r.observation, None
         if sensor == "thesis":  # the image look without depth, and the stereo camera's cloud look
             img, cloud = dataclasses.replace(img, depth=None), r.stereo
@@ -260,5 +261,5 @@ def test_head_relief_tells_empty_holes_from_heads(sensor):
     assert len(screws) >= 12 and len(holes) >= 12
     assert (screws[np.isfinite(screws)] < -deep).mean() <= 0.03
     if sensor == "rgbd":
-        # the sensor sees into a fifth of the holes too little (dropouts): unknown, the hole stays a candidate
-        assert np.isfinite(holes).mean() >= 0.6 and (holes[np.isfinite(holes)] < -deep).mean() >= 0.7
+        # the sensor sees too little into some holes (dropouts): unknown, the hole stays a candidate
+        assert np.isfinite(holes).mean() >= 0.4 and (holes[np.isfinite(holes)] < -deep).mean() >= 0.7

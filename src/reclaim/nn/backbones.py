@@ -100,7 +100,7 @@ def trim_unused_blocks(features) -> int:
     """Drop the blocks of a ``features_only`` backbone after the last one whose output is taken.
 
     timm's ``EfficientNetFeatures`` runs every block whatever ``out_indices`` asks for: a backbone
-    read to stride 16 (the screw heatmap) still runs the stride-32 stages, a quarter of its time,
+    read to stride 16 (the screw heatmap) still runs the stride-32 stages, a fifth of its time,
     for nothing. The outputs are the same; the trimmed module no longer loads the full state dict,
     so trim after loading the weights (inference only). Returns the number of blocks dropped.
     """

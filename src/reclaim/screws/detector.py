@@ -482,7 +482,9 @@ class ScrewDetector:
             ) -> Entities:
         """The pipeline's call: detect in ``obs.rgb`` with the scale from its rig, the head types read
         at each head's own scale where ``obs.depth`` or ``cloud_obs`` (through the rig) gives its depth,
-        elsewhere at the scale ``head_height_mm`` above the table; ``track``: see :meth:`detect`.
+        elsewhere at the scale ``head_height_mm`` above the table; with that depth, an accepted circle
+        whose inside lies more than ``hole_depth_mm`` below its surroundings is an empty hole
+        (:func:`head_relief`); ``track``: see :meth:`detect`.
         """
         head = head_scale_fn(obs, cloud_obs=cloud_obs, head_height_mm=self.cfg.head_height_mm)
         return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs), head_scale=head, track=track,

@@ -76,7 +76,7 @@ def static_same_padding(model: Any) -> int:
     each side, :meth:`HeatmapProposer.heat`) and every stride-2 layer sees an odd size: each feature
     level is then the even-sized network's level with one leading row and column, which
     ``HeatNet.forward`` drops (``lead``). Away from the top and left edges the outputs are the same
-    (tested); within a few cells of them they differ as the edge padding does.
+    (tested); within about 30 stride-4 cells of them they differ as the edge padding does.
 
     Returns:
         The number of convolutions replaced.
