@@ -31,7 +31,6 @@ def test_ensemble_is_the_weighted_mean():
         Ensemble([])
 
 
-
 class _FakeTyper:
     """A fixed-scale head-type classifier that reads type ``k`` with probability ``p`` (rest on ``k + 1``)."""
 
@@ -65,6 +64,7 @@ def test_type_ensemble_reads_the_weighted_mean_from_one_crop_per_head():
         TypeEnsemble([a, b], [1, 1, 1])
     with pytest.raises(ModelError, match="no classifiers"):
         TypeEnsemble([])
+
 
 def test_threshold_sweep_picks_the_best_f1():
     rng = np.random.default_rng(0)
@@ -237,7 +237,7 @@ def test_training_keeps_the_best_epoch_and_trains_the_blocks_asked_for(tmp_path)
     assert not (tmp_path / "c" / "last.ckpt").exists()  # it failed before training
 
 
-def test_type_weights_may_name_several_files_read_together(tmp_path):
+def test_type_weights_may_name_several_files_read_together():
     """``screws.type_weights`` takes one file or several; several are a TypeEnsemble, and an
     ensemble of one model twice reads what the model reads."""
     pytest.importorskip("torch")

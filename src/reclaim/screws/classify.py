@@ -179,18 +179,6 @@ class ScrewClassifier:
         return self.predict(crops, radius_mm).type_probs
 
 
-def _member_weights(members: Sequence[Any], weights: Sequence[float] | None, what: str) -> list[float]:
-    """The members' weights checked (equal when None): one per member, >= 0, not all 0."""
-    if not members:
-        raise ModelError(f"{what}: no classifiers")
-    w = [1.0] * len(members) if weights is None else [float(x) for x in weights]
-    if len(w) != len(members):
-        raise ModelError(f"{what}: {len(members)} classifiers but {len(w)} weights")
-    if min(w) < 0 or sum(w) <= 0:
-        raise ModelError(f"{what}: weights must be >= 0 and not all 0, found {w}")
-    return w
-
-
 @dataclass
 class Ensemble:
     """Weighted classifiers. ``score = sum(w_i * p_i) / sum(w_i)``; a screw when ``score >= threshold``.
@@ -202,9 +190,17 @@ class Ensemble:
     members: Sequence[ScrewClassifier]
     weights: Sequence[float] | None = None
     threshold: float = 0.5
+    _what = "screw ensemble"
 
     def __post_init__(self) -> None:
-        self.weights = _member_weights(self.members, self.weights, "screw ensemble")
+        if not self.members:
+            raise ModelError(f"{self._what}: no classifiers")
+        w = [1.0] * len(self.members) if self.weights is None else [float(x) for x in self.weights]
+        if len(w) != len(self.members):
+            raise ModelError(f"{self._what}: {len(self.members)} classifiers but {len(w)} weights")
+        if min(w) < 0 or sum(w) <= 0:
+            raise ModelError(f"{self._what}: weights must be >= 0 and not all 0, found {w}")
+        self.weights = w
 
     @property
     def version(self) -> str:
@@ -224,19 +220,18 @@ class Ensemble:
 
 
 @dataclass
-class TypeEnsemble:
+class TypeEnsemble(Ensemble):
     """Fixed-scale head-type classifiers read together: the weighted mean of their probabilities.
 
-    The members must crop alike (the same ``input.window_mm`` and input size), so one crop per head
-    serves them all. It answers the calls the detector makes of one head-type classifier
-    (:meth:`crops`, :meth:`predict`, ``window_mm``, ``version``, ``path``).
+    An :class:`Ensemble` whose members crop alike (the same ``input.window_mm`` and input size), so
+    one crop per head serves them all. It answers the calls the detector makes of one head-type
+    classifier (:meth:`crops`, :meth:`predict`, ``window_mm``, ``path``, ``version``).
     """
 
-    members: Sequence[ScrewClassifier]
-    weights: Sequence[float] | None = None
+    _what = "head-type ensemble"
 
     def __post_init__(self) -> None:
-        self.weights = _member_weights(self.members, self.weights, "head-type ensemble")
+        super().__post_init__()
         first = self.members[0]
         for m in self.members[1:]:
             if (m.window_mm, m.input_size) != (first.window_mm, first.input_size):
@@ -247,10 +242,6 @@ class TypeEnsemble:
     @property
     def path(self) -> str:
         return "+".join(m.path for m in self.members)
-
-    @property
-    def version(self) -> str:
-        return "+".join(m.version for m in self.members)
 
     @property
     def window_mm(self) -> float | None:
@@ -265,12 +256,9 @@ class TypeEnsemble:
         """The members' (common) input crops: see :meth:`ScrewClassifier.crops`."""
         return self.members[0].crops(rgb, center_xy, radius, mm_per_px)
 
-    def predict(self, crops: np.ndarray, radius_mm: np.ndarray | None = None) -> Prediction:
-        """Weighted mean of the members' probabilities and offsets."""
-        tot = sum(self.weights)
-        parts = [(m.predict(crops, radius_mm), w / tot) for m, w in zip(self.members, self.weights, strict=True)
-                 if w > 0]
-        return Prediction(sum(p.probs * w for p, w in parts), sum(p.offset * w for p, w in parts))
+    def predict(self, crops: np.ndarray, radius_mm: np.ndarray | None = None) -> Prediction:  # type: ignore[override]
+        """Weighted mean of the members' probabilities and offsets, all from ``crops``."""
+        return super().predict({self.input_size: crops}, radius_mm)
 
 
 def sweep_threshold(scores: np.ndarray, is_screw: np.ndarray, *, lo: float = 0.05, hi: float = 0.95,
