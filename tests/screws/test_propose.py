@@ -186,7 +186,8 @@ def test_head_scales_come_from_each_heads_depth(sensor):
     from reclaim.synth import render_scene
 
     rng = np.random.default_rng()
-    for _ in range(20):
+    got, true, table, drives = [], [], [], 0
+    while drives < 4:  # four drives with screws, pooled: one drive's 2-3 heads are too few for a share
         looks, truth = render_scene(rng, "hdd", size=(691, 493), sensor=sensor, stage="lid_on")
         looks = looks if isinstance(looks, list) else [looks]
         img = next(o for o in looks if o.rgb is not None)
@@ -194,18 +195,21 @@ def test_head_scales_come_from_each_heads_depth(sensor):
         if sensor == "thesis":
             img = dataclasses.replace(img, depth=None)  # the scale from the cloud alone
         ts = [s for s in truth.screws if s.label == "screw"]
-        if len(ts) >= 3:
-            break
-    xy = np.array([s.center_xy for s in ts])
-    r = np.array([s.radius_px for s in ts])
-    true = np.array([s.radius_mm / s.radius_px for s in ts])
-    got = head_scales(img, xy, r, cloud_obs=cloud)
-    # a head whose depth is not seen (a dropout of the stereo cloud on the steel lid: 5 of 60 seeds have
-    # one or two such heads) gets NaN, and the detector falls back to the rig's scale for it
+        if not ts:
+            continue
+        drives += 1
+        xy = np.array([s.center_xy for s in ts])
+        r = np.array([s.radius_px for s in ts])
+        got.append(head_scales(img, xy, r, cloud_obs=cloud))
+        true.append([s.radius_mm / s.radius_px for s in ts])
+        table.append(np.full(len(ts), truth.metadata["mm_per_px_table"]))
+    got, true, table = np.concatenate(got), np.concatenate(true), np.concatenate(table)
+    # a head whose depth is not seen (a dropout of the stereo cloud on the steel lid) gets NaN, and the
+    # detector falls back to the rig's scale for it: 3 of 318 heads on 60 drives (88000-59), at most two
+    # on one drive
     ok = np.isfinite(got)
-    assert ok.mean() >= 0.7 if sensor == "thesis" else ok.all()
+    assert ok.mean() >= 0.8 if sensor == "thesis" else ok.all()
     assert np.abs(np.log(got[ok] / true[ok])).max() < 0.01
-    table = truth.metadata["mm_per_px_table"]
     assert np.abs(np.log(table / true)).mean() > 0.008  # 1.3-5.3 % in 80 closed drives (2.5" heads are low)
     # no depth and no cloud: nothing known
     bare = type(img)(rgb=img.rgb, rig=img.rig)
