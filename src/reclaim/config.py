@@ -143,7 +143,10 @@ class ScrewConfig(BlockConfig):
     enabled: bool = Field(True, description="run the screw block")
     hough_method: Literal["gradient", "gradient_alt"] = Field(
         "gradient_alt", description="OpenCV HOUGH_GRADIENT_ALT (default: 97% recall on renders) or HOUGH_GRADIENT")
-    dp: float = Field(1.0, gt=0, description="inverse accumulator resolution (cv2.HoughCircles dp)")
+    dp: float = Field(
+        2.0, gt=0, description="inverse accumulator resolution (cv2.HoughCircles dp); 2: centres on a 2 px grid "
+        "of the working image, which the classifier's regression refines, ~40% less Hough time than 1 and the same "
+        "AP (docs/screws.md, session 22)")
     min_dist_px: float = Field(20.0, gt=0, description="minimum distance between circle centres (px at the working scale)")
     param1: float | None = Field(None, gt=0, description="Canny high threshold; None: 100 (gradient), 150 (ALT)")
     param2: float | None = Field(
