@@ -189,7 +189,8 @@ class ScrewConfig(BlockConfig):
         "heads (at least this confident) of its size share, where its own probability for that type is at least "
         "type_consensus_share: the screws of one joint are one type (0 = off)")
     type_consensus_size: float = Field(
-        0.15, ge=0, description="type consensus: heads whose radii (mm) differ by at most this share are of one size")
+        0.08, ge=0, description="type consensus: heads whose radii (mm) differ by at most this share are of one size "
+        "(the screws of one joint are one size; 0.15 let other joints' heads vote)")
     type_consensus_share: float = Field(
         0.2, ge=0, le=1, description="type consensus: the uncertain head's own probability for the shared type must "
         "be at least this")

@@ -96,3 +96,29 @@ def test_unknown_artefact_raises():
 
     with pytest.raises(InputError, match="expected one of"):
         artefact_layer(_canvas(), np.random.default_rng(1), name="a", kind="coin", center_px=(1, 1), seat_h_m=0)
+
+
+def test_the_screws_of_one_joint_are_one_part():
+    """Drives: the screws of one part and head type share their head diameter (and style and finish);
+    test boards: each screw draws its own."""
+    import collections
+
+    from reclaim.synth import render_scene
+
+    rng = np.random.default_rng()
+    sizes = collections.defaultdict(list)
+    drive = 0
+    while sum(len(v) >= 2 for v in sizes.values()) < 4:  # four joints of two screws or more
+        _, truth = render_scene(rng, "hdd", size=(691, 493), stage="lid_off", cloud=False)
+        drive += 1
+        fastens = {p.args[0]: p.args[1] for p in truth.predicates if p.name == "screw_fastens"}
+        for s in truth.screws:
+            if s.label == "screw" and s.id in fastens:
+                sizes[(drive, fastens[s.id], s.head_type)].append(s.radius_mm)
+    assert all(len(set(v)) == 1 for v in sizes.values())
+    _, board = render_scene(rng, "board", size=(691, 493), cloud=False)
+    by_type = collections.defaultdict(set)
+    for s in board.screws:
+        if s.label == "screw":
+            by_type[s.head_type].add(s.radius_mm)
+    assert any(len(v) > 1 for v in by_type.values())

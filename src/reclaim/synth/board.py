@@ -42,6 +42,7 @@ def build_board(canvas: Canvas, rng: np.random.Generator, *, stage: str | None =
     """
     L, Wd = BOARD_SIZE_MM
     b = _Builder(canvas, rng, L, Wd)
+    b.joints = None  # a test board: every screw its own type and size
     build = HDDBuild(stage="board", form_factor="board", footprint_mm=(L, Wd))
     b.build = build
     # one base plate, optionally split into raised sub-plates of other materials

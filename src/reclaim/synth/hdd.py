@@ -94,6 +94,9 @@ class _Builder:
         self.build: HDDBuild | None = None
         self.counts: dict[str, int] = {}
         self.edit = Edit()
+        #: the screws of one joint (one part, one head type) are one part from one batch (None: each
+        #: screw its own, as on the test boards)
+        self.joints: dict[tuple[str, str], dict[str, Any]] | None = {}
 
     # device corner coords (0..L, 0..Wd) -> centred device coords, with the brand's mirroring
     def dev(self, p: np.ndarray) -> np.ndarray:
@@ -281,8 +284,9 @@ class _Builder:
         seat = self.surface_h_mm(host, p_mm, h_guess_mm)
         if seat is None:
             return None
+        joint = self.joints.setdefault((host.name, head_type), {}) if self.joints is not None else None
         lay = screw_layer(self.c, self.rng, name=self.name("screw"), center_px=self.px(p_mm, seat),
-                          seat_h_m=seat * 1e-3, head_type=head_type, **kw)
+                          seat_h_m=seat * 1e-3, head_type=head_type, joint=joint, **kw)
         if not self._seated(host, lay):
             return None  # no room for the head on this part
         if host.label and host.label in self.edit.unscrew:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -180,7 +181,7 @@ def _dirt(rng: np.random.Generator, albedo: np.ndarray, gloss: np.ndarray, amoun
 def screw_layer(canvas: Canvas, rng: np.random.Generator, *, name: str, center_px: tuple[float, float],
                 seat_h_m: float, head_type: str, style: str | None = None, finish: str | None = None,
                 head_diameter_mm: float | None = None, angle_rad: float | None = None, dirt: float | None = None,
-                ) -> Layer:
+                joint: dict[str, Any] | None = None) -> Layer:
     """One screw seated on a surface at ``seat_h_m``, as a layer (not yet composited).
 
     Args:
@@ -195,6 +196,9 @@ def screw_layer(canvas: Canvas, rng: np.random.Generator, *, name: str, center_p
         head_diameter_mm: head diameter (mm).
         angle_rad: rotation of the drive.
         dirt: amount of dirt.
+        joint: the screws of one joint are one part from one batch: one style, finish, head
+            diameter, tone and plating. An empty dict takes this screw's; a filled one gives them to
+            it, over the arguments.
 
     Returns:
         The layer; its ``meta`` holds head_type, bit, style, finish, radius_px, radius_mm,
@@ -202,9 +206,10 @@ def screw_layer(canvas: Canvas, rng: np.random.Generator, *, name: str, center_p
         so countersunk heads and deep recesses stay the screw's.
     """
     ht = HEAD_TYPES[head_type]
-    style = style or str(rng.choice(ht.styles))
-    finish = finish or str(rng.choice(list(FINISHES), p=[0.5, 0.3, 0.2]))
-    D = head_diameter_mm or float(rng.uniform(*ht.head_diameter_mm))
+    j = joint or {}
+    style = j.get("style") or style or str(rng.choice(ht.styles))
+    finish = j.get("finish") or finish or str(rng.choice(list(FINISHES), p=[0.5, 0.3, 0.2]))
+    D = j.get("D") or head_diameter_mm or float(rng.uniform(*ht.head_diameter_mm))
     ang = float(rng.uniform(0, 2 * math.pi)) if angle_rad is None else angle_rad
     dirt = float(rng.uniform(0, 1) ** 3) if dirt is None else dirt
     R = D / 2.0
@@ -230,9 +235,17 @@ def screw_layer(canvas: Canvas, rng: np.random.Generator, *, name: str, center_p
     h_mm = prof - cov * rdepth
     height = np.where(inside, np.float32(seat_h_m) + h_mm.astype(np.float32) * np.float32(1e-3), NEG)
     col, g, mr = FINISHES[finish]
-    base = np.asarray(col, np.float32) * np.float32(rng.uniform(0.85, 1.12))
-    if finish == "silver" and rng.random() < 0.35:  # yellow / blue zinc passivation
-        base = base * np.array([1.05, 1.0, 0.82] if rng.random() < 0.6 else [0.92, 0.97, 1.08], np.float32)
+    tone = j.get("tone") or float(rng.uniform(0.85, 1.12))
+    if "plated" in j:
+        plated, yellow = j["plated"], j["yellow"]
+    else:
+        plated = finish == "silver" and rng.random() < 0.35  # yellow / blue zinc passivation
+        yellow = plated and rng.random() < 0.6
+    if joint is not None and not joint:
+        joint.update(style=style, finish=finish, D=D, tone=tone, plated=plated, yellow=yellow)
+    base = np.asarray(col, np.float32) * np.float32(tone)
+    if plated:
+        base = base * np.array([1.05, 1.0, 0.82] if yellow else [0.92, 0.97, 1.08], np.float32)
     n = height.shape[0]
     albedo = np.empty((n, n, 3), np.float32)
     albedo[:] = base
