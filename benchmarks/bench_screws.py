@@ -5,10 +5,12 @@
   drive at 1382 x 986 and at 4608 x 3288 (rendered at that size), with the image scale known.
 * ``candidates_s`` / ``classify_s``: the two stages of the 1382 x 986 run.
 * ``n_candidates``: candidates classified in that run.
+* ``time_1382_drives_s``: median / slowest ``detect`` over 20 other open drives at 1382 x 986 (seeds
+  424243-62, one timed run each): the cost grows with the screws whose type needs the 8 views.
 * ``peak_rss_mb``: peak resident memory of this process (``VmHWM``), the 4608 x 3288 run included.
 * ``torch_threads``: torch's intra-op threads.
 
-Run: ``.venv/bin/python benchmarks/bench_screws.py`` (about a minute on 2 cores).
+Run: ``.venv/bin/python benchmarks/bench_screws.py`` (about two minutes on 2 cores).
 """
 
 from __future__ import annotations
@@ -53,6 +55,15 @@ def main() -> None:
             out["n_candidates"] = int(parts["n_candidates"])
             out["n_screws_true"] = int(sum(sc.label == "screw" for sc in truth.screws))
             out["n_screws_found"] = int(parts["n_found"])
+    ts = []
+    for seed in range(424243, 424263):
+        obs, truth = render_scene(np.random.default_rng(seed), size=(1382, 986), stage="lid_off", cloud=False)
+        mpp = float(truth.metadata["mm_per_px_table"])
+        det.detect(obs.rgb, mm_per_px=mpp)  # its own warm-up: the first pass over new sizes
+        t = time.perf_counter()
+        det.detect(obs.rgb, mm_per_px=mpp)
+        ts.append(time.perf_counter() - t)
+    out["time_1382_drives_s"] = [round(statistics.median(ts), 3), round(max(ts), 3)]
     out["peak_rss_mb"] = round(peak_rss_mb(), 1)
     print(json.dumps(out))
 
