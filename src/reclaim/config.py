@@ -184,6 +184,10 @@ class ScrewConfig(BlockConfig):
     type_views_below: float = Field(
         0.9, ge=0, le=1, description="type_views are read for the heads whose single-crop type confidence is "
         "under this (1 = every head)")
+    type_views_settled: bool = Field(
+        True, description="no type_views for a head whose joint already settles its type: at least two other heads "
+        "of its size (type_consensus_size) read with a confidence of at least type_views_below, two thirds of them "
+        "agreeing, and the head read as their type or following it by the type consensus")
     type_consensus_below: float = Field(
         0.8, ge=0, le=1, description="a head read with a confidence under this takes the type that the confident "
         "heads (at least this confident) of its size share, where its own probability for that type is at least "

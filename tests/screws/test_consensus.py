@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from reclaim.screws.detector import type_consensus
+from reclaim.screws.detector import settled_by_joint, type_consensus
 from reclaim.screws.types import NAMES
 
 T6, T7, T8, T9 = (NAMES.index(n) for n in ("T6", "T7", "T8", "T9"))
@@ -48,3 +48,22 @@ def test_no_consensus_without_two_confident_heads_that_agree():
     out = type_consensus(split, np.full(5, 2.4), below=0.8)
     assert out[-1].argmax() == T7  # the confident ones disagree (2 T8, 2 T9): nothing to follow
     assert np.array_equal(type_consensus(probs, np.array([2.4, 2.45, 2.42]), below=0.0), probs)
+
+
+def _settled(probs: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    return settled_by_joint(probs, radii, sure=0.9, below=0.8, size=0.08, share=0.2)
+
+
+def test_more_views_are_spared_only_for_heads_their_joint_settles():
+    probs, radii = _lid(_row(T9=0.58, T8=0.40), 2.40)
+    s = _settled(probs, radii)
+    # the lid screws read T8 under 0.9 (and the one the consensus turns to T8) follow the two sure ones
+    assert s.tolist() == [False, True, True, True, False, True]
+    out = type_consensus(probs, radii, below=0.8, size=0.08)
+    assert (out[s].argmax(axis=1) == T8).all()  # what the views were spared for is what the joint decides
+    small, r_small = _lid(_row(T6=0.55, T8=0.40), 1.70)
+    assert not _settled(small, r_small)[-1]  # another size: not of the joint
+    other, r_other = _lid(_row(T7=0.85, T8=0.1, T6=0.05), 2.40)
+    assert not _settled(other, r_other)[-1]  # confident enough to keep T7: the views decide
+    one = np.array([_row(T8=0.95), _row(T9=0.6, T8=0.4), _row(T8=0.7, T9=0.3)])
+    assert not _settled(one, np.array([2.4, 2.45, 2.42])).any()  # one sure head is no joint

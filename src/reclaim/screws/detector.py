@@ -424,19 +424,24 @@ class ScrewDetector:
             if h.shape != (len(acc),):
                 raise ValueError(f"head_scale: expected one scale per accepted screw ({len(acc)}), found {h.shape}")
             scale[acc] = np.where(np.isfinite(h) & (h > 0), h, scale[acc])
+        # the heads that are reported: one per screw (types are read for these only)
+        keep = acc[nms_circles(xy[acc], rr[acc], score[acc])] if len(acc) else acc
         views = self.cfg.type_views
-        if len(acc) and (typer is not None or views > 1):
-            sc = scale[acc] if mm_per_px else None
-            base = self._head_types(rgb, xy[acc], rr[acc], sc, 1, typer, view) if typer is not None else types[acc]
+        if len(keep) and (typer is not None or views > 1):
+            sc = scale[keep] if mm_per_px else None
+            base = self._head_types(rgb, xy[keep], rr[keep], sc, 1, typer, view) if typer is not None else types[keep]
             if views > 1:  # the heads read with less confidence: again, averaged over turned copies
-                unsure = np.flatnonzero(base.max(axis=1) < self.cfg.type_views_below)
+                unsure = base.max(axis=1) < self.cfg.type_views_below
+                if self.cfg.type_views_settled and mm_per_px and self.cfg.type_consensus_below > 0:
+                    unsure &= ~settled_by_joint(base, rr[keep] * scale[keep], sure=self.cfg.type_views_below,
+                                                below=self.cfg.type_consensus_below,
+                                                size=self.cfg.type_consensus_size, share=self.cfg.type_consensus_share)
+                unsure = np.flatnonzero(unsure)
                 if len(unsure):
                     base = base.copy()
-                    base[unsure] = self._head_types(rgb, xy[acc][unsure], rr[acc][unsure],
+                    base[unsure] = self._head_types(rgb, xy[keep][unsure], rr[keep][unsure],
                                                     sc[unsure] if sc is not None else None, views, typer, view)
-            types[acc] = base
-        sel = acc
-        keep = sel[nms_circles(xy[sel], rr[sel], score[sel])] if len(sel) else sel
+            types[keep] = base
         if self.cfg.type_consensus_below > 0 and mm_per_px:  # (type_consensus needs three heads itself)
             types[keep] = type_consensus(types[keep], rr[keep] * scale[keep], below=self.cfg.type_consensus_below,
                                          size=self.cfg.type_consensus_size, share=self.cfg.type_consensus_share)
@@ -490,6 +495,36 @@ class ScrewDetector:
         return self.detect(obs.rgb, mm_per_px=rig_mm_per_px(obs), head_scale=head, track=track,
                            head_relief=head_relief_fn(obs, cloud_obs=cloud_obs))
 
+
+
+def settled_by_joint(probs: np.ndarray, radius_mm: np.ndarray, *, sure: float, below: float, size: float,
+                     share: float, min_heads: int = 2) -> np.ndarray:
+    """(N,) bool: the heads whose type their joint already settles, so more views of them change nothing.
+
+    A head is settled when at least ``min_heads`` other heads of its size (radii within ``size``)
+    are read with a confidence of at least ``sure``, two thirds of them agree on a type ``t``, and
+    either the head itself is read as ``t`` or :func:`type_consensus` would make it ``t`` (its own
+    confidence under ``below`` and its probability for ``t`` at least ``share``).
+    """
+    p = np.asarray(probs, np.float64)
+    n = len(p)
+    out = np.zeros(n, bool)
+    if n < min_heads + 1:
+        return out
+    conf, k = p.max(axis=1), p.argmax(axis=1)
+    lr = np.log(np.maximum(np.asarray(radius_mm, np.float64), 1e-6))
+    voter = conf >= sure
+    for u in np.flatnonzero(~voter):
+        near = voter & (np.abs(lr - lr[u]) <= np.log1p(size))
+        near[u] = False
+        if near.sum() < min_heads:
+            continue
+        votes = np.bincount(k[near], minlength=p.shape[1])
+        t = int(votes.argmax())
+        if votes[t] * 3 < 2 * near.sum():
+            continue
+        out[u] = t == k[u] or (conf[u] < below and p[u, t] >= share)
+    return out
 
 
 def type_consensus(probs: np.ndarray, radius_mm: np.ndarray, *, below: float, size: float = 0.15,
