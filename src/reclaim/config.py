@@ -251,6 +251,11 @@ class ComponentConfig(BlockConfig):
         ["platter", "platters_clamp"], description="classes whose outline is a disc (an ellipse in the photo): their "
         "mask pixels outside the ellipse fitted to the mask's outer rim are dropped (the upsampled 28x28 mask bleeds "
         "a few pixels over the edge); [] = off")
+    one_spindle: list[str] = Field(
+        ["platters_clamp", "spindle_hub"], description="classes of a drive's one spindle: of their detections, only "
+        "one of each class is kept, at the place with the most support (a clamp and a hub on one axis, inside the "
+        "platter's outline); the others are taken for something round elsewhere (the actuator's pivot bearing); "
+        "[] = off")
     tile: bool = Field(False, description="also look at a 2x2 grid of overlapping tiles (small parts; ~5x slower)")
     max_detections: int = Field(100, gt=0, description="at most this many instances")
     weights: str | None = Field(None, description="weights file; None = shipped")

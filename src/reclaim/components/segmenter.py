@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import ModelError, ShapeError
 from ..scene import Component, Entities
 
-__all__ = ["ComponentSegmenter", "Detections", "paste_masks", "round_outline", "load_model"]
+__all__ = ["ComponentSegmenter", "Detections", "paste_masks", "round_outline", "load_model", "one_spindle"]
 
 
 class Detections(dict):
@@ -85,6 +85,50 @@ def round_outline(mask: np.ndarray, offset: tuple[int, int] = (0, 0), size_hw: t
     out = mask & (disc[1:-1, 1:-1] > 0)
     n = np.count_nonzero(mask)
     return out if n - np.count_nonzero(out) <= max_cut * n else mask
+
+
+def one_spindle(comps: list[Component], classes: tuple[str, ...] | list[str], *, platter: str = "platter"
+                ) -> list[Component]:
+    """A drive has one spindle: of the detections of ``classes`` (its clamp and hub), keep one of each.
+
+    Every such detection proposes its centre as the spindle's place. A place's support is the
+    best score of each class whose detection there (its centre within that detection's radius,
+    ``sqrt(area / pi)``, of the place) and, when a ``platter`` is found, the platter's score if the
+    place lies inside the platter's convex outline. At the place with the most support the best
+    detection of each class is kept; the others (a clamp or hub read on the actuator's pivot
+    bearing) are dropped. Parts of other classes pass through in their order.
+    """
+    import cv2
+
+    cls = set(classes)
+    idx = [i for i, c in enumerate(comps) if c.label in cls and c.mask is not None and c.area_px > 0]
+    if len(idx) <= len({comps[i].label for i in idx}):
+        return comps  # no class found twice
+    xy = np.array([comps[i].center_xy for i in idx], np.float64)
+    rad = np.sqrt(np.array([comps[i].area_px for i in idx], np.float64) / np.pi)
+    plats = [c for c in comps if c.label == platter and c.mask is not None and c.area_px > 0]
+    hull = None
+    if plats:
+        best = max(plats, key=lambda c: c.score)
+        ys, xs = np.nonzero(best.mask)
+        hull = cv2.convexHull(np.stack([xs, ys], 1).astype(np.int32))
+    d = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+    near = d <= rad[None, :]  # near[p, j]: detection j lies at place p
+    support = np.zeros(len(idx))
+    for p in range(len(idx)):
+        for lab in cls:
+            sc = [comps[idx[j]].score for j in range(len(idx)) if near[p, j] and comps[idx[j]].label == lab]
+            support[p] += max(sc, default=0.0)
+        if hull is not None and cv2.pointPolygonTest(hull, (float(xy[p, 0]), float(xy[p, 1])), False) >= 0:
+            support[p] += best.score
+    p = int(np.argmax(support))
+    keep = set()
+    for lab in cls:
+        at = [j for j in range(len(idx)) if near[p, j] and comps[idx[j]].label == lab]
+        if at:
+            keep.add(idx[max(at, key=lambda j: comps[idx[j]].score)])
+    drop = set(idx) - keep
+    return [c for i, c in enumerate(comps) if i not in drop]
 
 
 def paste_masks(probs: np.ndarray, boxes_xyxy: np.ndarray, size_hw: tuple[int, int], *,
@@ -327,6 +371,16 @@ class ComponentSegmenter:
             n = sum(c.label == lab for c in out)
             out.append(Component(id=f"{lab}_{n}", label=lab, score=float(score),
                                  bbox_xyxy=bbox, center_xy=center, mask=mask, area_px=int(len(xs))))
+        spindle = list(getattr(self.config, "one_spindle", []) or [])
+        if spindle:
+            kept = one_spindle(out, spindle)
+            if len(kept) < len(out):  # ids stay <label>_<n> in score order
+                seen: dict[str, int] = {}
+                out = []
+                for c in kept:
+                    n = seen.get(c.label, 0)
+                    seen[c.label] = n + 1
+                    out.append(c if c.id == f"{c.label}_{n}" else c.replace(id=f"{c.label}_{n}"))
         return Entities(out)
 
     __call__ = segment
