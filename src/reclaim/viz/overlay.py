@@ -41,6 +41,39 @@ def _text(img: np.ndarray, text: str, org: tuple[int, int], scale: float, color,
     cv2.putText(img, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, color, thick, cv2.LINE_AA)
 
 
+def _label_anchor(mask: np.ndarray) -> tuple[int, int] | None:
+    """The point deepest inside a mask (its distance transform's maximum): where its name reads as its own."""
+    if not mask.any():
+        return None
+    m = np.pad(mask.astype(np.uint8), 1)  # the picture's edge counts as the part's edge
+    d = cv2.distanceTransform(m, cv2.DIST_L2, 3)
+    y, x = np.unravel_index(int(np.argmax(d)), d.shape)
+    return int(x) - 1, int(y) - 1
+
+
+def _place(placed: list[tuple[int, int, int, int]], text: str, at: tuple[int, int], scale: float, thick: int,
+           size_wh: tuple[int, int]) -> tuple[int, int]:
+    """Text origin for ``text`` centred on ``at``, moved up or down a line at a time (up to four) off the
+    labels already ``placed`` (their boxes; the new one is appended) and kept inside the picture.
+    """
+    (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thick)
+    W, H = size_wh
+    x = int(min(max(1, at[0] - tw // 2), max(1, W - tw - 2)))
+    step = th + base + 4
+    best = None
+    for k in (0, 1, -1, 2, -2, 3, -3, 4, -4):
+        y = int(min(max(th + 2, at[1] + th // 2 + k * step), H - base - 1))
+        box = (x - 1, y - th - 2, x + tw + 1, y + base)
+        if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in placed):
+            best = (x, y, box)
+            break
+    if best is None:  # crowded: where it was meant to go
+        y = int(min(max(th + 2, at[1] + th // 2), H - base - 1))
+        best = (x, y, (x - 1, y - th - 2, x + tw + 1, y + base))
+    placed.append(best[2])
+    return best[0], best[1]
+
+
 def draw_overlay(rgb: np.ndarray, scene: Scene, *, gap_outlines_px: dict[str, np.ndarray] | None = None,
                  alpha: float = 0.35, legend: bool = True, max_side: int | None = 2000) -> np.ndarray:
     """Draw a scene over its image.
@@ -77,13 +110,32 @@ def draw_overlay(rgb: np.ndarray, scene: Scene, *, gap_outlines_px: dict[str, np
             color_layer[m] = label_color(c.label)
         masks.append(m)
     img = cv2.addWeighted(color_layer, alpha, img, 1 - alpha, 0)
+    # the screws' rings and type names, which part names keep off
+    free = np.ones((H, W), np.uint8)
+    placed: list[tuple[int, int, int, int]] = []
+    for sc in scene.screws:
+        cx, cy = sc.center_xy * s
+        r = max(2, int(round(sc.radius_px * s)))
+        cv2.circle(free, (int(round(cx)), int(round(cy))), r + thick + 2, 0, -1)
+        if sc.label != "artefact":
+            (tw, th), base = cv2.getTextSize(sc.head_type or "?", cv2.FONT_HERSHEY_SIMPLEX, font, max(1, thick // 2))
+            x, y = int(cx + r + 2), int(cy)
+            placed.append((x - 1, y - th - 2, x + tw + 1, y + base))
+    names = []
     for c, m in zip(scene.components, masks, strict=True):
         col = label_color(c.label)
         if m is not None:
             contours, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
             cv2.drawContours(img, contours, -1, col, thick, cv2.LINE_AA)
-        x0, y0 = (c.bbox_xyxy[:2] * s).astype(int)
-        _text(img, f"{c.id} {c.score:.2f}", (int(x0) + 2, int(y0) + int(14 * unit)), font, col, max(1, thick // 2))
+        # the name where the part is widest (a bbox corner may lie on another part: the head arm's on the clamp),
+        # off its screws
+        at = None
+        if m is not None:
+            at = _label_anchor(m & free.astype(bool)) or _label_anchor(m)
+        if at is None:
+            x0, y0 = (c.bbox_xyxy[:2] * s).astype(int)
+            at = (int(x0) + 2, int(y0) + int(14 * unit))
+        names.append((f"{c.id} {c.score:.2f}", at, col))
     for sc in scene.screws:
         key = "artefact" if sc.label == "artefact" else "screw"
         col = label_color(key)
@@ -113,6 +165,8 @@ def draw_overlay(rgb: np.ndarray, scene: Scene, *, gap_outlines_px: dict[str, np
         cv2.polylines(img, [pts], True, col, thick, cv2.LINE_AA, shift=2)
         cx, cy = np.asarray(poly).mean(axis=0) * s
         _text(img, f"{g.id} {g.volume_cm3:.1f}cm3", (int(cx), int(cy)), font, col, max(1, thick // 2))
+    for text, at, col in names:  # part names last, over everything else, off each other and the screw names
+        _text(img, text, _place(placed, text, at, font, max(1, thick // 2), (W, H)), font, col, max(1, thick // 2))
     if legend and counts:  # a panel to the right of the picture, never over it
         rows = sorted(counts.items())
         lh = int(22 * unit)
