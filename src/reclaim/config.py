@@ -340,6 +340,12 @@ class GapConfig(BlockConfig):
         0.002, ge=0, description="local surface: and its volume over its opening (its mean depth, m) at least this "
         "(the truth's cavities are 2 mm below the closed surface; a mirror platter's depth noise makes wide dips "
         "1-1.5 mm deep on average)")
+    pocket_opening_cm2: float | None = Field(
+        0.5, ge=0, description="in the StateEstimator (with components and relations): a small gap "
+        "(local_small_volume_cm3 to local_min_volume_cm3, local surface) whose opening is from this up to "
+        "local_small_opening_cm2 is a pocket, kept only where it lies between two parts (a gap_between); elsewhere "
+        "(an empty bay's corners, wall shadows) it is dropped. The detector alone keeps openings from "
+        "local_small_opening_cm2 only; None = off")
     local_min_opening_piece: float = Field(
         0.5, ge=0, le=1, description="local surface, grid regions: drop a gap whose opening's largest connected piece "
         "holds less than this share of it (an opening scattered in pieces: wall shadows and noise beside an empty "

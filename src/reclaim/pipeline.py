@@ -98,7 +98,10 @@ class StateEstimator:
             except ImportError as exc:
                 self.warnings.append(f"gaps: block not available in this install ({exc})")
             else:
-                det = GapDetector(cfg.gaps)
+                gcfg = cfg.gaps
+                if self._pockets():  # small pockets looked for too; those between no two parts go later
+                    gcfg = gcfg.model_copy(update={"local_small_opening_cm2": cfg.gaps.pocket_opening_cm2})
+                det = GapDetector(gcfg)
                 self.cloud_blocks.append(_Block("gaps", lambda obs, det=det: det.detect(obs)))
         for name, enabled in (("components", cfg.components.enabled), ("screws", cfg.screws.enabled),
                               ("wires", cfg.wires.enabled)):
@@ -169,10 +172,15 @@ class StateEstimator:
             warnings.append("gaps: no point cloud or depth map given; gap detection skipped")
 
         gaps = Entities()
+        pockets: set[str] = set()
         if "gaps" in results:
             res = results["gaps"]
             gaps = res.gaps
             warnings.extend(f"gaps: {w}" for w in getattr(res, "warnings", []))
+            if self._pockets() and "components" in results:
+                from .gaps import small_openings
+
+                pockets = small_openings(res, self.config.gaps)
         scene = Scene(
             components=results.get("components", Entities()),
             screws=results.get("screws", Entities()),
@@ -194,6 +202,9 @@ class StateEstimator:
             depth = img_obs.depth if img_obs is not None else None
             scene = derive(scene, config=self.config.relations,
                            context=PredicateContext(gap_outlines_px=gap_outlines, depth=depth))
+            if pockets:
+                scene = _drop_lone_pockets(scene, pockets)
+                self.last_gap_outlines = {k: v for k, v in gap_outlines.items() if k in {g.id for g in scene.gaps}}
             timings["relations"] = time.perf_counter() - t0
         report = SceneReport(
             scene=scene, config=self.config.to_dict(), timings=timings, models=self.model_versions(),
@@ -210,6 +221,13 @@ class StateEstimator:
                            observation=report.observation, warnings=report.warnings, version=report.version,
                            created=report.created)
 
+    def _pockets(self) -> bool:
+        """Whether small pockets are looked for (``gaps.pocket_opening_cm2``, kept between two parts)."""
+        c = self.config
+        p = c.gaps.pocket_opening_cm2
+        return (p is not None and p < c.gaps.local_small_opening_cm2 and c.components.enabled
+                and c.relations.enabled)
+
     def analyze_table(self, table: Table, *, action: Affordance | None = None) -> SceneReport:
         """The thesis' two-view sequence: tilt to the stereo angle, take the cloud; tilt to the
         monocular angle, take the image; then analyse both.
@@ -223,6 +241,19 @@ class StateEstimator:
 
     def model_versions(self) -> dict[str, str]:
         return {b.name: b.version for b in self.image_blocks + self.cloud_blocks if b.version}
+
+
+def _drop_lone_pockets(scene: Scene, pockets: set[str]) -> Scene:
+    """The scene without the small pockets (``pockets``, gap ids) that lie between no two parts, nor
+    the predicates and affordances naming them: a lever there would pry nothing off anything.
+    """
+    between = {p.args[0] for p in scene.predicates if p.name == "gap_between" and p.value and p.args}
+    drop = pockets - between
+    if not drop:
+        return scene
+    return scene.replace(gaps=Entities([g for g in scene.gaps if g.id not in drop]),
+                         predicates=tuple(p for p in scene.predicates if not drop & set(p.args)),
+                         affordances=tuple(a for a in scene.affordances if a.target not in drop))
 
 
 def _screw_block(cfg: EstimatorConfig) -> _Block:

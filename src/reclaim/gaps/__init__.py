@@ -17,7 +17,7 @@ Heavy libraries (scikit-learn, scikit-image) are imported inside the functions t
 
 from __future__ import annotations
 
-from .detector import GapDetector, GapResult, SkippedCluster, detect_gaps
+from .detector import GapDetector, GapResult, SkippedCluster, detect_gaps, small_openings
 from .roi import axis_spec
 
-__all__ = ["GapDetector", "GapResult", "SkippedCluster", "detect_gaps", "axis_spec"]
+__all__ = ["GapDetector", "GapResult", "SkippedCluster", "detect_gaps", "small_openings", "axis_spec"]

@@ -39,7 +39,7 @@ from .volume import (
     orient_faces,
 )
 
-__all__ = ["GapDetector", "GapResult", "SkippedCluster", "detect_gaps"]
+__all__ = ["GapDetector", "GapResult", "SkippedCluster", "detect_gaps", "small_openings"]
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,19 @@ def _opening_area_cm2(gap: Gap, plane: list[int]) -> float:
         return 0.0
     x, y = o[:, plane[0]], o[:, plane[1]]
     return float(0.5 * abs(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1)))) * 1e4
+
+
+def small_openings(result: GapResult, config: Any) -> set[str]:
+    """Ids of the gaps of a local-surface ``result`` that only a lowered ``local_small_opening_cm2`` let
+    through: volume under ``local_min_volume_cm3`` and opening under ``config.local_small_opening_cm2``
+    (``config``: the :class:`~reclaim.config.GapConfig` whose opening rule is the usual one).
+    """
+    if result.surface_mode != "local":
+        return set()
+    vmin = max(config.min_volume_cm3, config.local_min_volume_cm3)
+    plane = list(axis_spec(config.depth_axis).plane)
+    return {g.id for g in result.gaps
+            if g.volume_cm3 < vmin and _opening_area_cm2(g, plane) < config.local_small_opening_cm2}
 
 
 def _num(v: float | None) -> float | None:
