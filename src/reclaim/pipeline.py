@@ -177,10 +177,13 @@ class StateEstimator:
             res = results["gaps"]
             gaps = res.gaps
             warnings.extend(f"gaps: {w}" for w in getattr(res, "warnings", []))
-            if self._pockets() and "components" in results:
+            if self._pockets():
                 from .gaps import small_openings
 
                 pockets = small_openings(res, self.config.gaps)
+                if "components" not in results:  # no parts for them to lie between: the detector's own rule
+                    gaps = Entities([g for g in gaps if g.id not in pockets])
+                    pockets = set()
         scene = Scene(
             components=results.get("components", Entities()),
             screws=results.get("screws", Entities()),

@@ -36,3 +36,33 @@ def test_a_pocket_between_no_two_parts_goes_with_what_names_it():
     assert [a.target for a in out.affordances] == ["gap_0", "gap_2"]
     assert len(out.predicates) == 2
     assert _drop_lone_pockets(scene, set()) is scene
+
+
+def test_without_parts_to_check_the_pipeline_keeps_the_detectors_own_rule():
+    """A cloud-only look (no image, so no components): no pocket the detector alone would not report."""
+    import dataclasses
+
+    from reclaim.config import EstimatorConfig
+    from reclaim.gaps import GapDetector
+    from reclaim.pipeline import StateEstimator
+    from reclaim.synth import render_scene
+
+    cfg = EstimatorConfig()
+    cfg = cfg.model_copy(update={name: getattr(cfg, name).model_copy(update={"enabled": False})
+                                 for name in ("screws", "wires", "bookkeeping")})
+    est = StateEstimator(cfg)
+    lowered = GapDetector(cfg.gaps.model_copy(update={"local_small_opening_cm2": cfg.gaps.pocket_opening_cm2}))
+    seed = int(np.random.SeedSequence().entropy % 100_000) + 7_300_000
+    tested = 0
+    for s in range(seed, seed + 12):
+        obs, _ = render_scene(np.random.default_rng(s), size=(691, 493), stage="lid_off")
+        cloud_only = dataclasses.replace(obs, rgb=None, depth=None)
+        plain = sorted(round(g.volume_cm3, 6) for g in GapDetector(cfg.gaps).detect(cloud_only).gaps)
+        if len(lowered.detect(cloud_only).gaps) == len(plain):
+            continue  # no pocket here to tell the rules apart
+        got = sorted(round(g.volume_cm3, 6) for g in est.analyze(cloud_only).scene.gaps)
+        assert got == plain, s
+        tested += 1
+        if tested == 2:
+            break
+    assert tested, seed  # about one drive in two has such a pocket
