@@ -207,7 +207,8 @@ class StateEstimator:
                            context=PredicateContext(gap_outlines_px=gap_outlines, depth=depth))
             if pockets:
                 scene = _drop_lone_pockets(scene, pockets)
-                self.last_gap_outlines = {k: v for k, v in gap_outlines.items() if k in {g.id for g in scene.gaps}}
+                kept = {g.id for g in scene.gaps}
+                self.last_gap_outlines = {k: v for k, v in gap_outlines.items() if k in kept}
             timings["relations"] = time.perf_counter() - t0
         report = SceneReport(
             scene=scene, config=self.config.to_dict(), timings=timings, models=self.model_versions(),

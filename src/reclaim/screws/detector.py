@@ -496,6 +496,25 @@ class ScrewDetector:
                            head_relief=head_relief_fn(obs, cloud_obs=cloud_obs))
 
 
+def _joint_types(p: np.ndarray, radius_mm: np.ndarray, voter: np.ndarray, *, size: float, min_heads: int
+                 ) -> np.ndarray:
+    """(N,) the type each non-voting head's joint agrees on, -1 where there is none: at least
+    ``min_heads`` other voting heads of its size (radii within ``size``), two thirds of them on one type.
+    """
+    k = p.argmax(axis=1)
+    lr = np.log(np.maximum(np.asarray(radius_mm, np.float64), 1e-6))
+    out = np.full(len(p), -1, np.int64)
+    for u in np.flatnonzero(~voter):
+        near = voter & (np.abs(lr - lr[u]) <= np.log1p(size))
+        near[u] = False
+        if near.sum() < min_heads:
+            continue
+        votes = np.bincount(k[near], minlength=p.shape[1])
+        t = int(votes.argmax())
+        if votes[t] * 3 >= 2 * near.sum():
+            out[u] = t
+    return out
+
 
 def settled_by_joint(probs: np.ndarray, radius_mm: np.ndarray, *, sure: float, below: float, size: float,
                      share: float, min_heads: int = 2) -> np.ndarray:
@@ -507,24 +526,12 @@ def settled_by_joint(probs: np.ndarray, radius_mm: np.ndarray, *, sure: float, b
     confidence under ``below`` and its probability for ``t`` at least ``share``).
     """
     p = np.asarray(probs, np.float64)
-    n = len(p)
-    out = np.zeros(n, bool)
-    if n < min_heads + 1:
-        return out
+    if len(p) < min_heads + 1:
+        return np.zeros(len(p), bool)
     conf, k = p.max(axis=1), p.argmax(axis=1)
-    lr = np.log(np.maximum(np.asarray(radius_mm, np.float64), 1e-6))
-    voter = conf >= sure
-    for u in np.flatnonzero(~voter):
-        near = voter & (np.abs(lr - lr[u]) <= np.log1p(size))
-        near[u] = False
-        if near.sum() < min_heads:
-            continue
-        votes = np.bincount(k[near], minlength=p.shape[1])
-        t = int(votes.argmax())
-        if votes[t] * 3 < 2 * near.sum():
-            continue
-        out[u] = t == k[u] or (conf[u] < below and p[u, t] >= share)
-    return out
+    t = _joint_types(p, radius_mm, conf >= sure, size=size, min_heads=min_heads)
+    pt = p[np.arange(len(p)), np.maximum(t, 0)]
+    return (t >= 0) & ((t == k) | ((conf < below) & (pt >= share)))
 
 
 def type_consensus(probs: np.ndarray, radius_mm: np.ndarray, *, below: float, size: float = 0.15,
@@ -553,17 +560,11 @@ def type_consensus(probs: np.ndarray, radius_mm: np.ndarray, *, below: float, si
     n = len(p)
     if n < min_heads + 1:
         return p.astype(probs.dtype, copy=False)
-    conf, k = p.max(axis=1), p.argmax(axis=1)
-    lr = np.log(np.maximum(np.asarray(radius_mm, np.float64), 1e-6))
-    sure = conf >= below
-    for u in np.flatnonzero(~sure):
-        near = sure & (np.abs(lr - lr[u]) <= np.log1p(size))
-        near[u] = False
-        if near.sum() < min_heads:
-            continue
-        votes = np.bincount(k[near], minlength=p.shape[1])
-        t = int(votes.argmax())
-        if t == k[u] or votes[t] * 3 < 2 * near.sum() or p[u, t] < share:
+    k = p.argmax(axis=1)
+    joint = _joint_types(p, radius_mm, p.max(axis=1) >= below, size=size, min_heads=min_heads)
+    for u in np.flatnonzero(joint >= 0):
+        t = int(joint[u])
+        if t == k[u] or p[u, t] < share:
             continue
         p[u, t], p[u, k[u]] = p[u, k[u]], p[u, t]  # t on top, with the head's own (low) confidence
     return p.astype(probs.dtype, copy=False)

@@ -121,6 +121,7 @@ def draw_overlay(rgb: np.ndarray, scene: Scene, *, gap_outlines_px: dict[str, np
             (tw, th), base = cv2.getTextSize(sc.head_type or "?", cv2.FONT_HERSHEY_SIMPLEX, font, max(1, thick // 2))
             x, y = int(cx + r + 2), int(cy)
             placed.append((x - 1, y - th - 2, x + tw + 1, y + base))
+    free_px = free.astype(bool)
     names = []
     for c, m in zip(scene.components, masks, strict=True):
         col = label_color(c.label)
@@ -131,7 +132,7 @@ def draw_overlay(rgb: np.ndarray, scene: Scene, *, gap_outlines_px: dict[str, np
         # off its screws
         at = None
         if m is not None:
-            at = _label_anchor(m & free.astype(bool)) or _label_anchor(m)
+            at = _label_anchor(m & free_px) or _label_anchor(m)
         if at is None:
             x0, y0 = (c.bbox_xyxy[:2] * s).astype(int)
             at = (int(x0) + 2, int(y0) + int(14 * unit))
