@@ -113,6 +113,26 @@ def test_collect_writes_crops_and_index(tmp_path, capsys):
     assert main(["collect", str(tmp_path / "nothing.png"), "--out", str(out)]) == 2
 
 
+def test_evaluate_cli_takes_the_configuration(tmp_path, capsys):
+    """``reclaim evaluate screws --set screws.candidates=hough`` scores Hough alone on the same drives; an
+    unknown key is refused, naming it, before anything is written."""
+    seed = str(_fresh_seeds(1)[0])
+    runs = {}
+    for src in ("hough", "fused"):
+        out = tmp_path / src
+        assert main(["evaluate", "screws", "--synthetic", "3", "--seed", seed, "--out", str(out), "--json",
+                     "--set", f"screws.candidates={src}"]) == 0
+        runs[src] = json.loads(capsys.readouterr().out)["synthetic"]
+        assert (out / "metrics.json").is_file() and (out / "pr.png").is_file()
+    assert runs["hough"]["images"] == runs["fused"]["images"] == 3
+    assert runs["hough"]["screws"] == runs["fused"]["screws"]  # the same truth: only the candidates differ
+    assert runs["fused"]["candidate_recall"] >= runs["hough"]["candidate_recall"]  # Hough's circles come first
+    bad = tmp_path / "bad"
+    assert main(["evaluate", "screws", "--synthetic", "1", "--seed", seed, "--out", str(bad),
+                 "--set", "screws.no_such_key=1"]) == 2
+    assert "no_such_key" in capsys.readouterr().err and not bad.exists()
+
+
 def test_type_views_keep_the_screws_and_give_probabilities(detector):
     from reclaim.config import ScrewConfig
 

@@ -263,14 +263,19 @@ def evaluate(
                                            "from the rendered depth, and no hole test on the depth")] = False,
     size: Annotated[str, typer.Option(help="render size WIDTHxHEIGHT")] = "1382x986",
     as_json: Annotated[bool, typer.Option("--json")] = False,
+    config: Annotated[Path | None, typer.Option("--config", help="YAML configuration")] = None,
+    overrides: Annotated[list[str] | None, typer.Option(
+        "--set", help="screws.key=value (repeatable), e.g. screws.candidates=hough to score Hough alone")] = None,
 ) -> None:
     """Screw detection AP (VOC, IoU 0.5), type accuracy, candidate recall and a precision-recall picture."""
-    from ..config import ScrewConfig
+    from ..config import load_config
     from ..errors import InputError
     from ..eval import screws as ev
     from ..screws import ScrewDetector
 
-    cfg = ScrewConfig(weights=[str(w) for w in weights] if weights else None)
+    cfg = load_config(config, overrides or None).screws
+    if weights:
+        cfg = cfg.model_copy(update={"weights": [str(w) for w in weights]})
     det = ScrewDetector(cfg)
     results, curves = {}, {}
     if synthetic:
