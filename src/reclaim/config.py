@@ -452,8 +452,10 @@ class RelationsConfig(BlockConfig):
     gap_between_px: float = Field(15.0, ge=0, description="gap_between: part within this of the gap outline (px)")
     reference_px: int | None = Field(REFERENCE_PX, gt=0, description="the *_px thresholds are pixels of an image with this longest side; other sizes scale them (None: pixels of the image itself)")
     gap_group_px: float = Field(
-        40.0, ge=0, description="gap_between: gap openings closer than this (px) are pieces of one cavity (a slit "
-        "the cloud does not resolve) and are named by the parts around all of them; 0 = each on its own")
+        0.0, ge=0, description="gap_between: gap openings closer than this (px) are pieces of one cavity (a slit "
+        "the cloud does not resolve) and are named by the parts around all of them; 0 (the default) = each gap "
+        "is named by the parts along its own rim (40 before session 24: a cavity found beside the platter's moat "
+        "was named by the moat's parts)")
     gap_between_share: float = Field(0.12, ge=0, le=1, description="gap_between: least share of the band around the gap outline each of the two parts covers")
 
 

@@ -155,11 +155,12 @@ def test_gap_between_takes_a_part_along_a_short_stretch_of_a_long_gap(x_end):
     assert not [p for p in strict if p.name == "gap_between"]
 
 
-def test_nearby_gap_pieces_are_named_as_one_cavity():
+def test_nearby_gap_pieces_are_named_by_their_own_rims_or_as_one_cavity():
     """A slot beside the platter found in two pieces 12 px apart (the cloud missed a neck between them):
-    the lower piece has the magnet on its other side, but both are pieces of the cavity between the bay
-    and the platter. A third gap far away keeps its own neighbours; with gap_group_px 0 each piece is
-    named on its own."""
+    the lower piece has the magnet on its other side. By default (gap_group_px 0) each piece is named
+    by the parts along its own rim: the lower one lies between the bay and the magnet. With
+    gap_group_px 40 both are pieces of one cavity, named by the parts around both (bay and platter). A
+    third gap far away keeps its own neighbours either way."""
     h, w = 600, 800
     platter = np.zeros((h, w), bool)
     platter[:, 320:] = True
@@ -183,10 +184,10 @@ def test_nearby_gap_pieces_are_named_as_one_cavity():
         return {p.args[0]: frozenset(p.args[1:]) for p in derive(scene, config=cfg, context=ctx).predicates
                 if p.name == "gap_between"}
 
-    got = named()
-    assert got["gap_0"] == got["gap_1"] == {"bay_0", "platter_0"}
-    assert got["gap_2"] == {"bay_0", "magnet_0"}
-    alone = named(RelationsConfig(gap_group_px=0))
+    grouped = named(RelationsConfig(gap_group_px=40))
+    assert grouped["gap_0"] == grouped["gap_1"] == {"bay_0", "platter_0"}
+    assert grouped["gap_2"] == {"bay_0", "magnet_0"}
+    alone = named()
     assert alone["gap_1"] == {"bay_0", "magnet_0"} and alone["gap_0"] == {"bay_0", "platter_0"}
     assert alone["gap_2"] == {"bay_0", "magnet_0"}
 
