@@ -81,6 +81,52 @@ def test_table_roi_with_the_table_known_keeps_a_thin_device_and_drops_the_table(
         table_roi(sc.points, heights[:-1])
 
 
+def _open_frame(rng, opening_m: float, floor_m: float = 0.003, rim_m: float = 0.010
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 100 x 70 mm casting on a table (camera frame, z down, table 0.5 m away): a ``rim_m`` high rim
+    5 mm wide with an ``opening_m`` wide gap in its right wall, a floor ``floor_m`` up inside; the
+    table around it. Points, heights above the table, and which points are inside the casting."""
+    ab = rng.uniform([-0.08, -0.06], [0.08, 0.06], (60_000, 2))
+    x, y = ab[:, 0], ab[:, 1]
+    inside = (np.abs(x) < 0.05) & (np.abs(y) < 0.035)
+    rim = inside & ((np.abs(x) > 0.045) | (np.abs(y) > 0.030))
+    rim &= ~((x > 0.045) & (np.abs(y) < opening_m / 2))  # the opening: floor level there
+    h = np.where(rim, rim_m, np.where(inside, floor_m, 0.0)) + rng.normal(0, 2e-4, len(ab))
+    return np.column_stack([x, y, 0.5 - h]), h, inside
+
+
+def test_table_roi_closes_a_rim_with_an_opening_in_its_wall():
+    """The connector end of a 2.5" drive's casting has no wall: its rim is an open frame, which alone
+    encloses nothing, so the region once held the rim and none of the floor inside it."""
+    rng = np.random.default_rng(11)
+    for opening in (0.0, 0.010):  # (openings up to about 10 mm close with bridge_m 8 mm)
+        pts, h, inside = _open_frame(rng, opening)
+        floor = inside & (h > 0.0015) & (h < 0.006)
+        roi = table_roi(pts, h, depth_axis="z")
+        assert roi.mask[floor].mean() > 0.9, opening  # the floor inside is in the region
+        assert not roi.mask[h < 0.0015].any()  # the table stays out
+        assert 0.09 < roi.limits[1] - roi.limits[0] < 0.1
+        if opening:
+            assert table_roi(pts, h, depth_axis="z", bridge_m=0.0).mask[floor].mean() < 0.1  # the old region
+
+
+def test_gaps_of_rendered_2_5_inch_drives_lie_in_a_region_holding_the_drive():
+    """Fresh lid-off 2.5" drives (seeds drawn at run time; about 5 in 12 have the open connector end):
+    the automatic region holds most of the drive's points, so the gap detector sees its floor."""
+    from reclaim.gaps import GapDetector
+    from reclaim.gaps.detector import _table_heights
+    from reclaim.synth import render_scene
+
+    base = int(np.random.SeedSequence().entropy % 1_000_000) + 4_000_000
+    for i in range(6):
+        obs, truth = render_scene(np.random.default_rng([base, i]), "hdd", size=(691, 493), stage="lid_off",
+                                  form_factor="2.5")
+        pts = np.asarray(obs.cloud[:, :3], np.float64)
+        device = _table_heights(obs, pts, []) > 0.0015
+        r = GapDetector().detect(obs)
+        assert r.n_roi >= 0.6 * device.sum(), (base, i, r.n_roi, int(device.sum()))
+
+
 def test_voxel_downsample_centroids_and_inverse():
     rng = np.random.default_rng(1)
     p = rng.uniform(0, 0.01, (5000, 3))

@@ -144,16 +144,38 @@ def _cell_means(g: _Grid, values: np.ndarray, fill: float) -> tuple[np.ndarray, 
     return cnt, occ, mean
 
 
-def _largest_filled(dev: np.ndarray) -> np.ndarray | None:
-    """The largest 8-connected region of the cell mask ``dev``, holes filled; None when empty."""
-    from scipy.ndimage import binary_fill_holes, label
+def _largest_filled(dev: np.ndarray, bridge_cells: int = 0) -> np.ndarray | None:
+    """The largest 8-connected region of the cell mask ``dev``, holes filled; None when empty.
 
-    lab, nlab = label(dev, structure=np.ones((3, 3)))
-    if nlab == 0:
-        return None
-    sizes = np.bincount(lab.ravel())
-    sizes[0] = 0
-    return binary_fill_holes(lab == int(np.argmax(sizes)))
+    ``bridge_cells``: where the mask closed with a disc of this radius encloses a region more than
+    ``_BRIDGED`` times as large, that closed mask's region is taken: a wall with an opening (the
+    connector end of a 2.5" drive's casting, a notch the cloud does not see) then still encloses what
+    lies inside it. A closed wall keeps its own region, cell for cell; 0 = never closed.
+    """
+    from scipy.ndimage import binary_closing, binary_fill_holes, label
+
+    def largest(mask: np.ndarray) -> np.ndarray | None:
+        lab, nlab = label(mask, structure=np.ones((3, 3)))
+        if nlab == 0:
+            return None
+        sizes = np.bincount(lab.ravel())
+        sizes[0] = 0
+        return binary_fill_holes(lab == int(np.argmax(sizes)))
+
+    foot = largest(dev)
+    if foot is None or bridge_cells <= 0:
+        return foot
+    r = int(bridge_cells)
+    yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
+    # padded, so that the closing's erosion does not eat the mask along the grid's edge
+    closed = binary_closing(np.pad(dev, r + 1), structure=(xx * xx + yy * yy) <= r * r)[r + 1:-r - 1, r + 1:-r - 1]
+    bridged = largest(closed)
+    return bridged if bridged is not None and bridged.sum() > _BRIDGED * foot.sum() else foot
+
+
+#: a footprint closed over openings in its walls is taken when it is this many times as large
+#: (a closed rim gains only its inside corners, an open frame its whole inside)
+_BRIDGED = 1.25
 
 
 def _footprint_region(foot: np.ndarray, g: _Grid, keep: np.ndarray, ax: AxisSpec, cell_m: float,
@@ -180,12 +202,14 @@ def _footprint_region(foot: np.ndarray, g: _Grid, keep: np.ndarray, ax: AxisSpec
 
 def table_roi(points: np.ndarray, heights: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002,
               margin_m: float = 0.002, min_height_m: float = 0.008,
-              clearance_m: float = 0.0015) -> RegionOfInterest:
+              clearance_m: float = 0.0015, bridge_m: float = 0.008) -> RegionOfInterest:
     """The device footprint when the table plane is known (a calibrated rig): no guessing.
 
     Cells of the plane grid whose mean height above the table exceeds ``min_height_m / 2`` are
-    the device; its largest connected region, holes filled and shrunk by ``margin_m`` (also along
-    the edge of the view), is the footprint. Points in it more than ``clearance_m`` above the table
+    the device; its largest connected region, closed over openings in its walls (up to about 10 mm
+    wide with ``bridge_m`` 8 mm), holes filled and shrunk by ``margin_m`` (also along the edge of the
+    view), is the footprint. (Without the closing, the open connector end of a 2.5" drive's casting
+    left its rim an open frame with nothing inside it.) Points in it more than ``clearance_m`` above the table
     are kept, so a floor just above the table (a thin 2.5" drive's bay) stays in, the table seen
     through a hole does not. A device with no table seen around it (it fills the view) is flagged
     ``no_table``.
@@ -198,6 +222,7 @@ def table_roi(points: np.ndarray, heights: np.ndarray, *, depth_axis: str = "z",
         margin_m: erosion of the footprint (m).
         min_height_m: least height of the device's rim above the table (m).
         clearance_m: points lower than this above the table are the table (m).
+        bridge_m: radius of the closing over openings in the device's walls (m); 0 = none.
     """
     ax = axis_spec(depth_axis)
     n = len(points)
@@ -211,7 +236,7 @@ def table_roi(points: np.ndarray, heights: np.ndarray, *, depth_axis: str = "z",
         return empty
     g = _Grid(points[:, list(ax.plane)], cell_m, pad=1)
     _, occ, cell_h = _cell_means(g, h, -np.inf)
-    foot = _largest_filled((cell_h > 0.5 * min_height_m).reshape(g.shape))
+    foot = _largest_filled((cell_h > 0.5 * min_height_m).reshape(g.shape), int(round(bridge_m / cell_m)))
     if foot is None:
         return empty
     # the device fills the view when the table seen beside it is under a tenth of the view
@@ -232,8 +257,8 @@ def auto_roi(points: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002
     Per 2 mm cell of the plane the mean depth is taken; Otsu's threshold on the cell depths
     splits device from table. The table is accepted when it lies at least ``min_height_m``
     deeper than the device and most of it touches the border of the view; the device is the
-    largest connected region above it, with its holes filled (gaps, dropouts, an emptied bay
-    are inside the footprint) and shrunk by ``margin_m`` (the side walls and mixed pixels at
+    largest connected region above it, with its holes filled (gaps, dropouts, an emptied bay are inside the
+    footprint) and shrunk by ``margin_m`` (the side walls and mixed pixels at
     the device edge stay out). Points at the table's depth are left out.
 
     Args:
