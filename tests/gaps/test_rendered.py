@@ -157,3 +157,30 @@ def test_an_empty_bay_gives_fewer_gaps_from_its_wall_shadows():
         scattered += sum(1 for s in res.skipped if "pieces" in s.reason)
     assert with_rule <= 12, (base, with_rule, without)  # 0-5 per 8 drives measured
     assert scattered >= 1, (base, with_rule, without)  # the rule is what drops them
+
+
+def test_a_drive_whose_rim_band_lies_on_its_platter_is_measured_against_the_local_surface():
+    """A 2.5" drive (seed [1280000, 10], found in session 24) whose platter, 7 mm below the rim, fills
+    the rim band: the plane is fitted to the platter, the floor pockets beside it lie 1.4 mm below that
+    on average, and the plane finds nothing. The local surface then finds the larger pocket (1.31 cm3),
+    with its volume."""
+    obs, truth = render_scene(np.random.default_rng([1_280_000, 10]), "hdd", size=(1382, 986), stage="lid_off")
+    assert truth.metadata["form_factor"] == "2.5"
+    det = GapDetector()
+    plane = det._detect(obs, local=False)
+    assert not plane.gaps and not plane.bimodal  # the plane alone: nothing
+    res = det.detect(obs)
+    assert res.surface_mode == "local" and any("plane surface found nothing" in w for w in res.warnings)
+    big = max(truth.gaps, key=lambda g: g.volume_cm3)
+    hit = [g for g in res.gaps if np.intersect1d(g.point_indices, big.point_indices).size >= 0.5 * len(g.point_indices)]
+    assert hit and hit[0].volume_cm3 == pytest.approx(big.volume_cm3, rel=0.3)
+
+
+def test_a_closed_lid_still_has_no_gaps():
+    """When the plane finds nothing the local surface looks too; on a closed drive it finds nothing
+    either, and the plane's answer (and reason) stands."""
+    base = int(np.random.SeedSequence().entropy % 100_000) + 5_200_000
+    for i in range(4):
+        obs, _ = render_scene(np.random.default_rng([base, i]), size=(691, 493), stage="lid_on")
+        res = GapDetector().detect(obs)
+        assert not res.gaps and res.surface_mode == "plane", (base, i, [g.volume_cm3 for g in res.gaps])

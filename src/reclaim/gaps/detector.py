@@ -204,7 +204,9 @@ class GapDetector:
         the gaps are measured again against the local surface
         (:class:`~reclaim.gaps.surface.LocalSurface`). So it is when the plane finds nothing on a
         device that fills the view (the region found no table around it): there the "rim band"
-        is the edge of the view, not a rim.
+        is the edge of the view, not a rim. And when the plane finds nothing elsewhere, the local
+        surface looks too (its rim band may lie on an inner level, as on a 2.5" drive whose platter
+        fills it); its gaps are taken where it finds any, else the plane's answer stands.
 
         An Observation with a rig gives the table plane (the world's z = 0) to the automatic
         region (:func:`~reclaim.gaps.roi.table_roi`, ``GapConfig.rig_table``).
@@ -220,6 +222,17 @@ class GapDetector:
         # a device filling the view (no table around it, no rim band at its edge) is an opened
         # device seen close up: when the plane finds nothing there, its levels need the local surface
         close_up = res.no_table and not res.gaps
+        # nor does the plane find pockets below the level its rim band lies on (a 2.5" drive's
+        # platter fills its band): when it finds nothing, the local surface looks once more, and
+        # its answer stands only where it finds something
+        if not res.gaps and not (too_big or wide or close_up):
+            local = self._detect(cloud, local=True)
+            if not local.gaps:
+                return dataclasses.replace(res, surface_mode="plane")
+            note = ("the plane surface found nothing; gaps measured against the local surface (pockets "
+                    "below the level of the rim band)")
+            return dataclasses.replace(local, warnings=(*local.warnings, note), surface_mode="local",
+                                       plane_too_deep=res.plane_too_deep)
         if too_big or wide or close_up:
             local = self._detect(cloud, local=True)
             why = (f"put more than {2 * self.config.max_volume_cm3:g} cm3 below its level" if res.plane_too_deep else
