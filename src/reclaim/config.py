@@ -340,6 +340,10 @@ class GapConfig(BlockConfig):
         0.002, ge=0, description="local surface: and its volume over its opening (its mean depth, m) at least this "
         "(the truth's cavities are 2 mm below the closed surface; a mirror platter's depth noise makes wide dips "
         "1-1.5 mm deep on average)")
+    min_mean_depth_m: float = Field(
+        0.0015, ge=0, description="every gap: its volume over its opening's area (its mean depth, m) at least "
+        "this, the bimodality test's min_gap_depth_m for each gap; shallower dips are depth noise on flat "
+        "reflective metal or a board's dents (the backs of drives lying PCB side up); 0 = off")
     pocket_opening_cm2: float | None = Field(
         0.5, ge=0, description="in the StateEstimator (with components and relations): a small gap "
         "(local_small_volume_cm3 to local_min_volume_cm3, local surface) whose opening is from this up to "

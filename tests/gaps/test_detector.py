@@ -255,3 +255,29 @@ def test_result_to_dict_is_json():
     assert d["gaps"] == [] and d["skipped"] and d["bimodal"] is True
     assert set(d["timings"]) >= {"roi", "sor", "threshold", "cluster", "volume", "total"}
     assert d["n_input"] == len(sc.points) >= d["n_roi"] >= d["n_working"] > 0
+
+
+def test_a_wide_shallow_dent_is_not_a_gap_a_pocket_beside_it_is():
+    """A plate 20 mm above a table with a wide dent 2 mm deep at its centre (a Gaussian of 10 mm, like
+    the depth noise on a flat reflective part or a board's dent: 1.2 mm deep on average) and a 10 x 10
+    x 5 mm pocket: only the pocket is a gap (``min_mean_depth_m``); with the rule off both are."""
+    rng = np.random.default_rng(3)
+    xs, ys = np.meshgrid(np.arange(-0.08, 0.08, 0.0007), np.arange(-0.06, 0.06, 0.0007))
+    x, y = xs.ravel(), ys.ravel()
+    dev = (np.abs(x) < 0.06) & (np.abs(y) < 0.04)
+    r2 = (x + 0.03) ** 2 + y ** 2
+    dent = dev & (r2 < 0.02 ** 2)
+    pocket = dev & (np.abs(x - 0.03) < 0.005) & (np.abs(y) < 0.005)
+    z = (np.where(dev, 0.53, 0.55) + np.where(dent, 0.002 * np.exp(-r2 / (2 * 0.01 ** 2)), 0.0)
+         + np.where(pocket, 0.005, 0.0) + rng.normal(0, 1e-4, len(x)))
+    P = np.column_stack([x, y, z])
+
+    def where(res):
+        return sorted(("pocket" if np.isin(g.point_indices, np.nonzero(pocket)[0]).mean() > 0.9 else
+                       "dent" if np.isin(g.point_indices, np.nonzero(dent)[0]).mean() > 0.9 else "other")
+                      for g in res.gaps)
+
+    res = detect_gaps(P)
+    assert where(res) == ["pocket"]
+    assert any("deep on average" in s.reason for s in res.skipped)
+    assert where(detect_gaps(P, min_mean_depth_m=0.0)) == ["dent", "pocket"]

@@ -17,6 +17,7 @@ their reasons, warnings, timings).
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -492,6 +493,14 @@ class GapDetector:
                     continue
             gap = self._gap(ci, Q, S, plane, ax, hull, integ, verts, center, vol_cm3, depth_m,
                             "hull" if use_hull else "integrated", P, R_idx, valid_idx)
+            if cfg.min_mean_depth_m > 0:
+                area_cm2 = _opening_area_cm2(gap, list(ax.plane))
+                mean_m = vol_cm3 / area_cm2 * 1e-2 if area_cm2 > 0 else math.inf
+                if mean_m < cfg.min_mean_depth_m:
+                    skipped.append(SkippedCluster(int(c), len(ci), f"{mean_m * 1e3:.2f} mm deep on average (volume "
+                                                  f"over opening; >= {cfg.min_mean_depth_m * 1e3:g} mm needed)",
+                                                  vol_cm3, tuple(center)))
+                    continue
             found.append((vol_cm3, gap))
         found.sort(key=lambda t: -t[0])
         gaps = []
