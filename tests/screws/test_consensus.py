@@ -67,3 +67,17 @@ def test_more_views_are_spared_only_for_heads_their_joint_settles():
     assert not _settled(other, r_other)[-1]  # confident enough to keep T7: the views decide
     one = np.array([_row(T8=0.95), _row(T9=0.6, T8=0.4), _row(T8=0.7, T9=0.3)])
     assert not _settled(one, np.array([2.4, 2.45, 2.42])).any()  # one sure head is no joint
+
+
+def test_nms_keeps_one_screw_per_centre():
+    """A head (r 15) and the ring round it (its washer or boss, r 27, box IoU 0.31) are one screw: the
+    weaker goes. Two heads side by side stay, and so does a ring whose centre lies off the head's."""
+    from reclaim.screws.detector import nms_circles
+
+    xy = np.array([[100.0, 100.0], [101.0, 99.0], [160.0, 100.0], [100.0, 160.0], [100.0, 190.0]])
+    r = np.array([15.0, 27.0, 15.0, 15.0, 15.0])
+    score = np.array([0.99, 0.96, 0.98, 0.97, 0.95])
+    assert sorted(nms_circles(xy, r, score).tolist()) == [0, 2, 3, 4]
+    assert sorted(nms_circles(xy, r, score, same_centre=0.0).tolist()) == [0, 1, 2, 3, 4]  # by IoU alone
+    score[1] = 1.0  # the ring scored higher: it is the one kept there
+    assert sorted(nms_circles(xy, r, score).tolist()) == [1, 2, 3, 4]

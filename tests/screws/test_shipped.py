@@ -10,6 +10,7 @@ from reclaim.cli import main
 from reclaim.eval.screws import evaluate_synthetic
 from reclaim.io.images import write_image
 from reclaim.screws import ScrewDetector
+from reclaim.screws.propose import circle_iou
 from reclaim.synth import render_scene
 
 
@@ -287,4 +288,9 @@ def test_a_finer_photo_is_resampled_for_the_candidate_classifier(detector):
             continue  # a screw at the threshold may fall under it: scores agree within 0.1, not exactly
         assert d[j] < 0.3 * 3 * s.radius_px, "a screw of the photo is missing from the enlarged one"
         assert abs(large[j].score - s.score) < 0.1
-        assert large[j].radius_px == pytest.approx(3 * s.radius_px, rel=0.15)
+        # the same head, by the AP's criterion (box IoU >= 0.5): the refined circles of the two
+        # resamplings differ by up to ~20 % in radius on about 1 drive in 150 (a head read T6 in one
+        # and T7 in the other, session 24's scan of 600 drives)
+        big_r = np.array([3 * s.radius_px])
+        assert circle_iou(np.array([large[j].center_xy]), np.array([large[j].radius_px]),
+                          np.array([[3 * s.center_xy[0] + 1, 3 * s.center_xy[1] + 1]]), big_r)[0, 0] >= 0.5

@@ -190,19 +190,27 @@ def head_relief_fn(obs: Observation, *, cloud_obs: Observation | None = None
     return lambda xy, r: head_relief(obs, xy, r, cloud_obs=cloud_obs)
 
 
-def nms_circles(center_xy: np.ndarray, radius: np.ndarray, score: np.ndarray, *, iou: float = 0.4) -> np.ndarray:
-    """Indices kept by greedy non-maximum suppression of circles (box IoU > ``iou`` drops the weaker)."""
+def nms_circles(center_xy: np.ndarray, radius: np.ndarray, score: np.ndarray, *, iou: float = 0.4,
+                same_centre: float = 0.5) -> np.ndarray:
+    """Indices kept by greedy non-maximum suppression of circles: box IoU > ``iou`` drops the weaker,
+    and so do centres closer than ``same_centre`` times the smaller radius (two screws cannot share a
+    centre: a head and the larger ring round it, its washer or boss, overlap by less than ``iou``
+    when the ring is 1.6 times as wide, and were reported as two screws of two sizes).
+    """
     order = np.argsort(-np.asarray(score), kind="stable")
     if len(order) == 0:
         return order
-    ov = circle_iou(center_xy, radius, center_xy, radius)
+    xy = np.asarray(center_xy, np.float64).reshape(-1, 2)
+    r = np.asarray(radius, np.float64).reshape(-1)
+    ov = circle_iou(xy, r, xy, r)
+    near = np.linalg.norm(xy[:, None] - xy[None], axis=2) < same_centre * np.minimum(r[:, None], r[None])
     keep: list[int] = []
     alive = np.ones(len(order), bool)
     for i in order:
         if not alive[i]:
             continue
         keep.append(int(i))
-        alive &= ov[i] <= iou
+        alive &= (ov[i] <= iou) & ~near[i]
     return np.array(keep, np.int64)
 
 
