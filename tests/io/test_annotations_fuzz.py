@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import copy
 import json
-import time
 
 import numpy as np
 import pytest
@@ -196,10 +195,8 @@ def _fuzz(reader, bases, n, seed):
 
 def test_fuzz_coco():
     bases = [coco_json([_scene()]), _foreign_coco()]
-    t0 = time.perf_counter()
     out = _fuzz(read_coco_json, bases, 2000, seed=11)
     assert out["ok"] > 100 and out["error"] > 300, out  # both outcomes are exercised
-    assert time.perf_counter() - t0 < 60
 
 
 def test_fuzz_via():

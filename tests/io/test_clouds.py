@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import doctest
 import struct
-import time
 
 import cv2
 import numpy as np
@@ -623,11 +622,18 @@ def test_huge_counts_fail_fast():
             b"POINTS 2", b"POINTS 1000000000000"), "pcd"),
         (GOOD_PCD.replace(b"COUNT 1 1 1", b"COUNT 1 1 1000000000000"), "pcd"),
     ]
+    import tracemalloc
+
     for data, fmt in cases:
-        t = time.perf_counter()
-        with pytest.raises(InputError, match="truncated"):
-            read_cloud_bytes(data, format=fmt)
-        assert time.perf_counter() - t < 0.5
+        # fast means nothing of the announced size is allocated (a timed bound failed under load)
+        tracemalloc.start()
+        try:
+            with pytest.raises(InputError, match="truncated"):
+                read_cloud_bytes(data, format=fmt)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert peak < 16 * 2 ** 20, (fmt, peak)
     # a binary_compressed header announcing 4 GB from a few bytes
     data = encode_pcd(np.zeros((2, 3), np.float32), encoding="binary_compressed",
                       points_dtype="float32")

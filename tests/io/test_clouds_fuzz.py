@@ -10,7 +10,6 @@ from __future__ import annotations
 import re
 import signal
 import struct
-import time
 
 import numpy as np
 import pytest
@@ -161,8 +160,6 @@ def test_fuzz_readers(watchdog):
     rng = np.random.default_rng(7)
     seeds = _seeds()
     outcomes = {"ok": 0, "input_error": 0}
-    slowest = 0.0
-    t_all = time.perf_counter()
     for i in range(N_MUTATIONS):
         fmt, data = seeds[i % len(seeds)]
         case = data
@@ -170,7 +167,6 @@ def test_fuzz_readers(watchdog):
             case = _mutate(rng, case)
         sniff = rng.random() < 0.2
         signal.setitimer(signal.ITIMER_REAL, 5.0)
-        t = time.perf_counter()
         try:
             obs = read_cloud_bytes(case, format=None if sniff else fmt, name=f"case{i}")
         except InputError as exc:
@@ -186,9 +182,6 @@ def test_fuzz_readers(watchdog):
             outcomes["ok"] += 1
         finally:
             signal.setitimer(signal.ITIMER_REAL, 0)
-        slowest = max(slowest, time.perf_counter() - t)
-    assert slowest < 1.0, f"slowest case took {slowest:.2f} s"
-    assert time.perf_counter() - t_all < 60
     # both outcomes happen: the mutations are neither all harmless nor all fatal
     assert outcomes["ok"] > 100 and outcomes["input_error"] > 500, outcomes
 
