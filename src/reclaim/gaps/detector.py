@@ -68,6 +68,15 @@ def _opening_area_cm2(gap: Gap, plane: list[int]) -> float:
     return float(0.5 * abs(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1)))) * 1e4
 
 
+def _opening_and_mean_depth(integ: Any, vol_cm3: float) -> tuple[float, float]:
+    """(area of a cluster's opening outline in cm2, its mean depth in m: volume over that area; inf
+    where the outline encloses nothing).
+    """
+    ol = opening_outline(integ.opening, integ.origin, integ.cell)
+    area_cm2 = abs(float(cv2.contourArea(ol.astype(np.float32)))) * 1e4 if len(ol) >= 3 else 0.0
+    return area_cm2, (vol_cm3 / area_cm2 * 1e-2 if area_cm2 > 0 else math.inf)
+
+
 def small_openings(result: GapResult, config: Any) -> set[str]:
     """Ids of the gaps of a local-surface ``result`` that only a lowered ``local_small_opening_cm2`` let
     through: volume under ``local_min_volume_cm3`` and opening under ``config.local_small_opening_cm2``
@@ -226,20 +235,16 @@ class GapDetector:
         # nor does the plane find pockets below the level its rim band lies on (a 2.5" drive's
         # platter fills its band): when it finds nothing, the local surface looks once more, and
         # its answer stands only where it finds something
-        if not res.gaps and not (too_big or wide or close_up):
+        retry = too_big or wide or close_up
+        if retry or not res.gaps:
             local = self._detect(cloud, local=True)
-            if not local.gaps:
+            if not retry and not local.gaps:
                 return dataclasses.replace(res, surface_mode="plane")
-            note = ("the plane surface found nothing; gaps measured against the local surface (pockets "
-                    "below the level of the rim band)")
-            return dataclasses.replace(local, warnings=(*local.warnings, note), surface_mode="local",
-                                       plane_too_deep=res.plane_too_deep)
-        if too_big or wide or close_up:
-            local = self._detect(cloud, local=True)
             why = (f"put more than {2 * self.config.max_volume_cm3:g} cm3 below its level" if res.plane_too_deep else
                    f"made its interior one gap above {self.config.max_volume_cm3:g} cm3" if too_big else
                    f"made a lower level one gap wider than {self.config.level_area_cm2:g} cm2" if wide else
-                   "found nothing on a device that fills the view")
+                   "found nothing on a device that fills the view" if close_up else
+                   "found nothing (its rim band may lie on an inner level)")
             note = f"multi-level device: the plane surface {why}; gaps measured against the local surface"
             return dataclasses.replace(local, warnings=(*local.warnings, note), surface_mode="local",
                                        plane_too_deep=res.plane_too_deep)
@@ -462,9 +467,7 @@ class GapDetector:
             if local and cfg.local_small_volume_cm3 <= vol_cm3 < vmin:
                 # a small pocket between parts is kept where its opening is wide; the disc's corner
                 # slivers (an open floor's inside corners, widened by wall shadows) open less
-                ol = opening_outline(integ.opening, integ.origin, integ.cell)
-                area_cm2 = abs(float(cv2.contourArea(ol.astype(np.float32)))) * 1e4 if len(ol) >= 3 else 0.0
-                mean_m = vol_cm3 / area_cm2 * 1e-2 if area_cm2 > 0 else 0.0
+                area_cm2, mean_m = _opening_and_mean_depth(integ, vol_cm3)
                 if area_cm2 >= cfg.local_small_opening_cm2 and mean_m >= cfg.local_small_mean_depth_m:
                     vmin = max(cfg.min_volume_cm3, cfg.local_small_volume_cm3)
                 else:
@@ -491,16 +494,15 @@ class GapDetector:
                                                   f"{piece:.0%} of it (< {cfg.local_min_opening_piece:.0%})",
                                                   vol_cm3, tuple(center)))
                     continue
-            gap = self._gap(ci, Q, S, plane, ax, hull, integ, verts, center, vol_cm3, depth_m,
-                            "hull" if use_hull else "integrated", P, R_idx, valid_idx)
             if cfg.min_mean_depth_m > 0:
-                area_cm2 = _opening_area_cm2(gap, list(ax.plane))
-                mean_m = vol_cm3 / area_cm2 * 1e-2 if area_cm2 > 0 else math.inf
+                mean_m = _opening_and_mean_depth(integ, vol_cm3)[1]
                 if mean_m < cfg.min_mean_depth_m:
                     skipped.append(SkippedCluster(int(c), len(ci), f"{mean_m * 1e3:.2f} mm deep on average (volume "
                                                   f"over opening; >= {cfg.min_mean_depth_m * 1e3:g} mm needed)",
                                                   vol_cm3, tuple(center)))
                     continue
+            gap = self._gap(ci, Q, S, plane, ax, hull, integ, verts, center, vol_cm3, depth_m,
+                            "hull" if use_hull else "integrated", P, R_idx, valid_idx)
             found.append((vol_cm3, gap))
         found.sort(key=lambda t: -t[0])
         gaps = []

@@ -257,8 +257,8 @@ def auto_roi(points: np.ndarray, *, depth_axis: str = "z", cell_m: float = 0.002
     Per 2 mm cell of the plane the mean depth is taken; Otsu's threshold on the cell depths
     splits device from table. The table is accepted when it lies at least ``min_height_m``
     deeper than the device and most of it touches the border of the view; the device is the
-    largest connected region above it, with its holes filled (gaps, dropouts, an emptied bay are inside the
-    footprint) and shrunk by ``margin_m`` (the side walls and mixed pixels at
+    largest connected region above it, with its holes filled (gaps, dropouts, an emptied bay
+    are inside the footprint) and shrunk by ``margin_m`` (the side walls and mixed pixels at
     the device edge stay out). Points at the table's depth are left out.
 
     Args:
