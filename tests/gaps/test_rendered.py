@@ -5,6 +5,7 @@ import pytest
 
 from reclaim.gaps import GapDetector
 from reclaim.synth import render_scene
+from reclaim.synth.render import render
 
 
 def test_local_surface_finds_the_rendered_cavities():
@@ -138,15 +139,15 @@ def test_small_pockets_with_a_wide_opening_are_kept_and_narrow_slivers_are_not()
 
 def test_an_empty_bay_gives_fewer_gaps_from_its_wall_shadows():
     """An emptied bay is a floor wider than the closing disc: no cavity but the truth's few small
-    pockets. The local surface still found gaps along its walls, where the camera does not see the
-    floor beside a wall: openings scattered in many pieces (a 2.3 cm3 one: 253 cells in 100 pieces,
-    the largest 52). A gap whose opening's largest piece holds under half of it is dropped
-    (``local_min_opening_piece``). Measured: 9 such gaps -> 1 on 12 drives (seed 910000), 0-5 left
-    per 8 drives on six more sets (18 of 48 drives' gaps in no cavity remain; about 5 per 8 before).
-    16 drives: on a draw of 8 (base 91382) the rule had nothing to drop."""
+    pockets. Before session 25 the renderer drew no walls, and the cloud held floor points under the
+    rim beside every wall the camera sees: the local surface found gaps there, openings scattered in
+    many pieces (a 2.3 cm3 one: 253 cells in 100 pieces, the largest 52), which the rule
+    ``local_min_opening_piece`` drops (9 such gaps -> 1 on 12 drives, seed 910000). With the walls
+    drawn, the wall is in the cloud and such gaps are rare (none on 16 drives, base 10585), with or
+    without the rule; the rule stays for real clouds (dropouts beside walls) and never adds a gap."""
     base = int(np.random.SeedSequence().entropy % 100_000)
-    with_rule = without = scattered = 0
-    for i in range(16):  # the rule acts on about one drive in three: none of 8 happened 1 time in 20
+    with_rule = without = 0
+    for i in range(16):
         obs, truth = render_scene(np.random.default_rng([6_200_000, base, i]), "hdd", size=(1382, 986),
                                   stage="empty_bay")
         t_idx = np.concatenate([g.point_indices for g in truth.gaps]) if truth.gaps else np.zeros(0, int)
@@ -154,9 +155,8 @@ def test_an_empty_bay_gives_fewer_gaps_from_its_wall_shadows():
         old = GapDetector(local_min_opening_piece=0.0).detect(obs)
         with_rule += sum(1 for g in res.gaps if np.isin(g.point_indices, t_idx).mean() < 0.5)  # in no cavity
         without += sum(1 for g in old.gaps if np.isin(g.point_indices, t_idx).mean() < 0.5)
-        scattered += sum(1 for s in res.skipped if "pieces" in s.reason)
-    assert with_rule <= 12, (base, with_rule, without)  # 0-5 per 8 drives measured
-    assert scattered >= 1, (base, with_rule, without)  # the rule is what drops them
+    assert with_rule <= without, (base, with_rule, without)
+    assert with_rule <= 6, (base, with_rule, without)  # 0-5 per 8 drives before the walls, 0 of 16 since
 
 
 def test_a_drive_whose_rim_band_lies_on_its_platter_is_measured_against_the_local_surface():
@@ -164,7 +164,9 @@ def test_a_drive_whose_rim_band_lies_on_its_platter_is_measured_against_the_loca
     the rim band: the plane is fitted to the platter, the floor pockets beside it lie 1.4 mm below that
     on average, and the plane finds nothing. The local surface then finds the larger pocket (1.31 cm3),
     with its volume."""
-    obs, truth = render_scene(np.random.default_rng([1_280_000, 10]), "hdd", size=(1382, 986), stage="lid_off")
+    # rendered as before session 25 (no walls drawn): with its walls this drive's plane finds the pockets
+    r = render(np.random.default_rng([1_280_000, 10]), "hdd", size=(1382, 986), stage="lid_off", walls=False)
+    obs, truth = r.observation, r.truth
     assert truth.metadata["form_factor"] == "2.5"
     det = GapDetector()
     plane = det._detect(obs, local=False)

@@ -15,7 +15,7 @@ from reclaim.synth.screwheads import HEAD_TYPE_NAMES
 from reclaim.synth.writer import CATEGORIES, SampleWriter
 from tests.helpers import fastened_pairs
 
-from .test_render import _reference_owner
+from .test_render import _check_view
 
 SIZE = (460, 330)
 
@@ -52,8 +52,8 @@ def test_stage_renders_with_masks_that_agree_with_depth(seed, stage, ff):
     r = _render(seed, stage=stage, form_factor=ff, sensor_noise=False)
     assert r.truth.metadata["family"] == "gpu" and r.truth.metadata["stage"] == stage
     assert r.build.form_factor == ff
-    ref = _reference_owner(r.canvas)
-    assert np.array_equal(ref, r.canvas.owner)
+    off = _check_view(r)
+    ref = r.canvas.owner
     depth, zc = r.observation.depth, r.canvas.proj.camera_z_m
     assert np.allclose(depth, zc - r.canvas.height, atol=1e-6)
     seen = np.zeros(depth.shape, bool)
@@ -61,9 +61,9 @@ def test_stage_renders_with_masks_that_agree_with_depth(seed, stage, ff):
         assert np.array_equal(c.mask, np.isin(ref, r.groups[c.id])), c.id
         assert not (seen & c.mask).any()
         seen |= c.mask
-        if len(r.groups[c.id]) == 1:  # the depth under a single-layer part is that part's own surface
+        if len(r.groups[c.id]) == 1:  # the depth under a single-layer part is its own surface (off its walls)
             lay = r.canvas.layers[r.groups[c.id][0]]
-            ys, xs = np.nonzero(c.mask)
+            ys, xs = np.nonzero(c.mask & off)
             assert np.allclose(depth[ys, xs], zc - lay.height[ys - lay.y0, xs - lay.x0], atol=1e-6)
     labels = {c.label for c in r.truth.components}
     assert labels <= set(GPU_CLASSES)

@@ -44,11 +44,12 @@ def test_global_rng_untouched():
     assert np.random.random() == before  # noqa: NPY002
 
 
-def _reference_owner(canvas: Canvas) -> np.ndarray:
+def _reference_owner(canvas: Canvas, *, heights: bool = False):
     """Recompute the z-buffer from the layers alone: the highest key wins, ties go first."""
     H, W = canvas.shape
     best = np.zeros((H, W), np.float32)
     owner = np.zeros((H, W), np.int32)
+    height = np.zeros((H, W), np.float32)
     for i, lay in enumerate(canvas.layers[1:], start=1):
         key = np.full((H, W), NEG, np.float32)
         h, w = lay.height.shape
@@ -61,15 +62,80 @@ def _reference_owner(canvas: Canvas) -> np.ndarray:
         win = key > best
         best[win] = key[win]
         owner[win] = i
-    return owner
+        height[ys0:ys1, xs0:xs1][win[ys0:ys1, xs0:xs1]] = lay.height[ys0 - y0:ys1 - y0, xs0 - x0:xs1 - x0][
+            win[ys0:ys1, xs0:xs1]]
+    return (owner, height) if heights else owner
+
+
+def _reference_view(canvas: Canvas):
+    """What the camera sees of the layers' top faces with their vertical walls, by marching every
+    pixel's ray outwards in quarter-pixel steps (not the renderer's doubling): (owner, height, walls,
+    how far out (px) the wall's top edge was met)."""
+    owner, height = _reference_owner(canvas, heights=True)
+    proj = canvas.proj
+    H, W = owner.shape
+    cx, cy = proj.cx - 0.5, proj.cy - 0.5
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float64)
+    r = np.maximum(np.hypot(xx - cx, yy - cy), 1.0)
+    hc = proj.camera_z_m
+    depth = hc - height.astype(np.float64)
+    best, src = depth.copy(), owner.copy()
+    shift = np.zeros(depth.shape)
+    top = float(height.max())
+    reach = (top - float(height.min())) / (hc - top) * float(r.max())
+    for k in range(1, int(math.ceil(reach / 0.25)) + 2):
+        m = 1.0 + 0.25 * k / r
+        qx, qy = np.rint(cx + m * (xx - cx)).astype(int), np.rint(cy + m * (yy - cy)).astype(int)
+        inside = (qx >= 0) & (qx < W) & (qy >= 0) & (qy < H)
+        qx, qy = np.clip(qx, 0, W - 1), np.clip(qy, 0, H - 1)
+        cand = np.where(inside, m * depth[qy, qx], np.inf)
+        win = cand < best
+        best[win] = cand[win]
+        src[win] = owner[qy, qx][win]
+        shift[win] = 0.25 * k
+    walls = best < depth - 1e-5
+    return src, (hc - best).astype(np.float32), walls, shift
+
+
+def _check_view(r) -> np.ndarray:
+    """The canvas agrees with the layers and their walls; returns the pixels off the walls."""
+    import cv2
+
+    layer_owner, layer_height = _reference_owner(r.canvas, heights=True)
+    owner, height, walls, _ = _reference_view(r.canvas)
+    cw = r.canvas.walls
+    assert cw is not None
+    off = ~cw & ~walls
+    # off the walls, the top faces as the layers draw them
+    assert np.array_equal(layer_owner[off], r.canvas.owner[off])
+    # the walls where the rays meet them, owned by the part whose wall it is, at its height. A wall
+    # that moves the seen point by under a pixel is a wall pixel or not as the two ways of taking the
+    # minimum round: every wall that moves it 1.5 px (at the table's scale) is one, and each wall
+    # pixel lies within a pixel of the reference's
+    yy, xx = np.mgrid[0:walls.shape[0], 0:walls.shape[1]]
+    rad = np.hypot(xx + 0.5 - r.canvas.proj.cx, yy + 0.5 - r.canvas.proj.cy)
+    moved = rad * (height - layer_height) / (r.canvas.proj.camera_z_m - height)
+    deep = walls & (moved >= 1.5)
+    if deep.sum() > 20:
+        assert cw[deep].mean() > 0.9
+        near = cv2.dilate(walls.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        assert near[cw].mean() > 0.95
+        both = cw & walls
+        assert (owner[both] == r.canvas.owner[both]).mean() > 0.95
+        # where on the wall: the world points of the two lie within a pixel of each other (at the
+        # scale of the table; a wall pixel near the image centre spans millimetres of height)
+        z = r.canvas.proj.camera_z_m - r.canvas.height[both]
+        shift_px = rad[both] * np.abs(height[both] - r.canvas.height[both]) / z
+        assert (shift_px < 1.0).mean() > 0.9
+    return off
 
 
 @pytest.mark.parametrize("seed,stage", [(1, "lid_off"), (2, "lid_on"), (3, "pcb_up"), (4, "platter_out"),
                                         (5, "arm_out"), (6, "empty_bay")])
 def test_masks_are_where_the_part_is_on_top(seed, stage):
     r = _render(seed, stage=stage, sensor_noise=False)
-    ref = _reference_owner(r.canvas)
-    assert np.array_equal(ref, r.canvas.owner)
+    off = _check_view(r)
+    ref = r.canvas.owner
     depth = r.observation.depth
     zc = r.canvas.proj.camera_z_m
     assert np.allclose(depth, zc - r.canvas.height, atol=1e-6)
@@ -79,15 +145,51 @@ def test_masks_are_where_the_part_is_on_top(seed, stage):
         assert np.array_equal(c.mask, expect), c.id
         assert not (seen & c.mask).any()  # instance masks never overlap
         seen |= c.mask
-        # the depth under a part's mask is that part's own surface
+        # the depth under a part's mask (off its walls) is that part's own surface
+        on = c.mask & off
         heights = np.concatenate([
             np.where(np.isfinite(lay.height), lay.height, np.nan)[
-                np.clip(np.nonzero(c.mask)[0] - lay.y0, 0, lay.height.shape[0] - 1),
-                np.clip(np.nonzero(c.mask)[1] - lay.x0, 0, lay.height.shape[1] - 1)][None]
+                np.clip(np.nonzero(on)[0] - lay.y0, 0, lay.height.shape[0] - 1),
+                np.clip(np.nonzero(on)[1] - lay.x0, 0, lay.height.shape[1] - 1)][None]
             for lay in (r.canvas.layers[i] for i in r.groups[c.id][:1])])
         if len(r.groups[c.id]) == 1:
-            assert np.allclose(depth[c.mask], zc - heights[0], atol=1e-6)
+            assert np.allclose(depth[on], zc - heights[0], atol=1e-6)
     assert {c.label for c in r.truth.components} <= set(HDD_CLASSES)
+
+
+def test_walls_stand_where_the_camera_sees_them():
+    """A pocket 40 mm deep, right of the camera's axis, in a block: its far walls (facing the axis)
+    are seen as bands whose points lie on the wall; the near wall (facing away) is not seen."""
+    W, H = 400, 300
+    proj = Projector(fx=500.0, fy=500.0, cx=W / 2, cy=H / 2, camera_z_m=0.3, width=W, height=H)
+    canvas = Canvas(proj, np.zeros((H, W, 3), np.float32), np.zeros((H, W), np.float32),
+                    np.zeros((H, W), np.float32))
+    rim, floor = 0.040, 0.0
+    hgt = np.full((H, W), rim, np.float32)
+    # the pocket x 20..60 mm, y -20..20 mm (from the axis), drawn as the block's top face sees it
+    u = lambda x_mm, h: W / 2 + 500.0 * x_mm * 1e-3 / (0.3 - h)  # noqa: E731
+    cols = (np.arange(W) + 0.5 > u(20, rim)) & (np.arange(W) + 0.5 < u(60, rim))
+    rows = (np.arange(H) + 0.5 > H / 2 + u(-20, rim) - W / 2) & (np.arange(H) + 0.5 < H / 2 + u(20, rim) - W / 2)
+    hgt[np.ix_(rows, cols)] = floor + 1e-4
+    alb = np.ones((H, W, 3), np.float32)
+    canvas.add(Layer("block_0", "bay", "component", 0, 0, hgt, alb, np.zeros((H, W), np.float32),
+                     np.zeros((H, W), np.float32)))
+    walls = canvas.perspective_walls()
+    row = H // 2
+    seen = np.nonzero(walls[row])[0]
+    # the far wall at x = 60 mm: from its foot (u(60, floor)) to its top edge (u(60, rim))
+    assert seen.min() >= int(u(60, floor)) - 1 and seen.max() <= int(u(60, rim)) + 1
+    assert len(seen) >= int(u(60, rim) - u(60, floor)) - 2
+    z = 0.3 - canvas.height[row, seen]
+    x_mm = (seen + 0.5 - W / 2) * z / 500.0 * 1e3
+    assert np.all(np.abs(x_mm - 60.0) < 0.6), x_mm
+    assert np.all(np.diff(canvas.height[row, seen]) >= -1e-4)  # the wall rises towards its top edge
+    # the near wall at x = 20 mm faces away from the camera: the floor is seen up to the block's edge
+    near = int(u(20, rim)) + 2
+    assert not walls[row, near - 3:near + 10].any()
+    # the side walls at y = +-20 mm face the axis: both are seen, as narrower bands
+    col = int(u(40, rim))
+    assert walls[:, col].sum() >= 2 * int(u(20, rim) - u(20, floor)) - 2
 
 
 def test_stages_show_their_parts():

@@ -19,6 +19,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from ..errors import InputError
 from ..scene import Camera, Component, Gap, Observation, Predicate, Rig, Scene, Screw, Transform
@@ -186,15 +187,16 @@ def _components(canvas: Canvas, build: HDDBuild) -> tuple[list[Component], dict[
     comps = []
     proj = canvas.proj
     H, W = canvas.shape
+    # each layer's box in the owner map (its visible top face and the walls it shows)
+    boxes = ndimage.find_objects(canvas.owner)
     for key in order:
         idx = groups[key]
-        # a part's pixels lie inside its layers' patches: work on that box only
-        bx0 = max(0, min(canvas.layers[i].x0 for i in idx))
-        by0 = max(0, min(canvas.layers[i].y0 for i in idx))
-        bx1 = min(W, max(canvas.layers[i].x0 + canvas.layers[i].height.shape[1] for i in idx))
-        by1 = min(H, max(canvas.layers[i].y0 + canvas.layers[i].height.shape[0] for i in idx))
-        if bx1 <= bx0 or by1 <= by0:
+        # a part's pixels lie inside its layers' boxes: work on that box only
+        have = [boxes[i - 1] for i in idx if i - 1 < len(boxes) and boxes[i - 1] is not None]
+        if not have:
             continue
+        bx0, by0 = min(b[1].start for b in have), min(b[0].start for b in have)
+        bx1, by1 = max(b[1].stop for b in have), max(b[0].stop for b in have)
         own = canvas.owner[by0:by1, bx0:bx1]
         sub = np.isin(own, np.asarray(idx, np.int32)) if len(idx) > 1 else own == idx[0]
         ys, xs = np.nonzero(sub)
@@ -342,7 +344,8 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
            form_factor: str | None = None, cloud: bool = True, n_points: int = 150_000,
            sensor_noise: bool = True, camera_noise: bool = True, damage: float = 0.05,
            gap_closing_mm: float = 8.0, edit: Edit | None = None, noise_rng: np.random.Generator | None = None,
-           light: Lighting | None = None, env: np.ndarray | None = None, sensor: str = "rgbd") -> Rendered:
+           light: Lighting | None = None, env: np.ndarray | None = None, sensor: str = "rgbd",
+           walls: bool = True) -> Rendered:
     """Render one scene; see :func:`render_scene` for the arguments.
 
     ``gap_closing_mm`` is the disc that closes the top envelope into the surface the gaps are
@@ -385,6 +388,8 @@ def render(rng: np.random.Generator, family: str = "hdd", *, size: tuple[int, in
     if edit:
         extra["edit"] = edit
     build = builder(canvas, rng, stage=stage, form_factor=ff, damage=damage, **extra)
+    if walls:
+        canvas.perspective_walls()
     drawn_light, drawn_env = random_lighting(rng, preset=lighting), room_environment(rng)
     light = light if light is not None else drawn_light
     env = env if env is not None else drawn_env

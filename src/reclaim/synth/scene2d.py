@@ -185,6 +185,8 @@ class Canvas:
         self.mirror = mirror
         table = Layer("table", "", "table", 0, 0, self.height.copy(), albedo, gloss, mirror)
         self.layers: list[Layer] = [table]
+        #: (H, W) bool: the pixels :meth:`perspective_walls` drew as walls (None before it ran)
+        self.walls: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -260,6 +262,87 @@ class Canvas:
     def depth(self) -> np.ndarray:
         """(H, W) float32 optical depth (m) of the top surface: camera height minus height."""
         return (np.float32(self.proj.camera_z_m) - self.height).astype(np.float32)
+
+    def perspective_walls(self, *, shade: float = 0.7) -> np.ndarray:
+        """Draw the vertical side walls the camera sees; returns the (H, W) bool wall pixels.
+
+        Top faces are drawn at their own height, so between a high part and a lower surface
+        nearer the image centre (a casting's inner wall beyond the floor, the near side of a
+        platter stack) the canvas shows the lower surface where the camera sees the wall:
+        floor that lies under the high part. A pixel ``p`` sees, along its ray, the first
+        surface it meets; a column of depth ``D`` drawn at ``q = c + m (p - c)`` (``m >= 1``,
+        outwards from the principal point ``c``) stands in the way at depth ``m D(q)``, so the
+        depth seen is ``min over m >= 1 of m D(c + m (p - c))``. The minimum over ``m`` in
+        steps of one pixel at the image corner is taken by doubling (``log2`` of the steps
+        warps): ``F_{k+1}(p) = min(F_k(p), s_k F_k(c + s_k (p - c)))`` with ``s_k`` the
+        ``2^k``-th step. Where the wall wins, the pixel takes the wall's depth, the part the
+        wall belongs to and its top's colour at the edge, darkened by ``shade`` and without
+        gloss or mirror (a wall seen at a grazing angle). The walls' world points (the depth
+        unprojected) lie on the vertical wall, so the cloud, the masks and the image agree.
+        """
+        H, W = self.shape
+        hc = np.float32(self.proj.camera_z_m)
+        top = float(self.height.max())
+        if top <= 0.0:
+            self.walls = np.zeros((H, W), bool)
+            return self.walls
+        cx, cy = self.proj.cx - 0.5, self.proj.cy - 0.5  # OpenCV's pixel-centre coordinates
+        r_max = max(math.hypot(x - cx, y - cy) for x in (0.0, W - 1.0) for y in (0.0, H - 1.0))
+        step = 1.0 + 1.0 / max(r_max, 1.0)
+        m_max = 1.0 + (top - float(self.height.min())) / max(float(hc) - top, 1e-3)
+        levels = max(0, math.ceil(math.log2(math.log(m_max) / math.log(step) + 1.0)))
+        depth = hc - self.height
+        # per pixel: the depth seen so far (fd) and the flat index of the pixel it came from (fi;
+        # exact in float32 below 2^24 pixels, 4608 x 3288 included; float64 above)
+        fd = depth.copy()
+        fi = np.arange(H * W, dtype=np.float32 if H * W < 2 ** 24 else np.float64).reshape(H, W)
+
+        def take(far_d: np.ndarray, far_i: np.ndarray) -> None:
+            win = far_d < fd
+            copy_where(fd, far_d, win)
+            copy_where(fi, far_i, win)
+
+        # first the pixel one step outwards along each ray: the doubling's smallest scales move the
+        # pixels near the centre by under half a pixel, so a wall one pixel wide is found here
+        xs = np.arange(W, dtype=np.float32)[None, :] - np.float32(cx)
+        ys = np.arange(H, dtype=np.float32)[:, None] - np.float32(cy)
+        one = np.float32(1.0) + np.float32(1.0) / np.maximum(np.sqrt(xs * xs + ys * ys), np.float32(1.0))
+        mx, my = xs * one + np.float32(cx), ys * one + np.float32(cy)
+        mx, my = np.broadcast_to(mx, (H, W)).copy(), np.broadcast_to(my, (H, W)).copy()
+        far = cv2.remap(fd, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=float(hc))
+        far *= one
+        take(far, cv2.remap(fi, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0))
+        del xs, ys, one, mx, my, far
+        for k in range(levels):
+            sc = step ** (2 ** k)
+            a = np.float32([[sc, 0.0, (1.0 - sc) * cx], [0.0, sc, (1.0 - sc) * cy]])
+            flags = cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP
+            far = cv2.warpAffine(fd, a, (W, H), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=float(hc))
+            far *= np.float32(sc)
+            take(far, cv2.warpAffine(fi, a, (W, H), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0))
+        wall = fd < depth - np.float32(1e-5)
+        self.walls = wall
+        if not wall.any():
+            return wall
+        yy, xx = np.nonzero(wall)
+        src = fi[yy, xx].astype(np.intp)
+        table = src < 0
+        src = np.maximum(src, 0)
+        sy, sx = np.divmod(src, W)
+        # the wall's colour: the top's a few pixels in from its edge (the edge pixel itself may
+        # be the lower surface's, a warp's rounding away), blurred
+        rr = np.maximum(np.hypot(sx - cx, sy - cy), 1.0)
+        ax = np.clip(np.rint(sx + 3.0 * (sx - cx) / rr), 0, W - 1).astype(np.intp)
+        ay = np.clip(np.rint(sy + 3.0 * (sy - cy) / rr), 0, H - 1).astype(np.intp)
+        ax0, ay0 = int(ax.min()), int(ay.min())
+        src_alb = cv2.GaussianBlur(self.albedo[ay0:int(ay.max()) + 1, ax0:int(ax.max()) + 1], (0, 0), 1.5)
+        self.height[yy, xx] = hc - fd[yy, xx]
+        self.zbuf[yy, xx] = np.maximum(self.zbuf[yy, xx], self.height[yy, xx])
+        self.owner[yy, xx] = np.where(table, 0, self.owner[sy, sx])
+        self.albedo[yy, xx] = src_alb[ay - ay0, ax - ax0] * np.float32(shade)
+        self.gloss[yy, xx] = 0.0
+        self.mirror[yy, xx] = 0.0
+        return wall
 
 
 def copy_where(dst: np.ndarray, src: np.ndarray, win: np.ndarray) -> None:
