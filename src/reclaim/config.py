@@ -335,7 +335,8 @@ class GapConfig(BlockConfig):
         "is at least local_small_opening_cm2 (the renderer's truth keeps cavities from 0.3 cm3)")
     local_small_opening_cm2: float = Field(
         1.0, ge=0, description="local surface: the opening (cm2) a gap under local_min_volume_cm3 needs: the closing "
-        "disc's corner slivers, widened by wall shadows, open 0.1-0.75 cm2")
+        "disc's corner slivers open 0.3-0.6 cm2 in a box-shaped emptied bay (the thesis-like clouds of "
+        "reclaim.synth.clouds)")
     local_small_mean_depth_m: float = Field(
         0.002, ge=0, description="local surface: and its volume over its opening (its mean depth, m) at least this "
         "(the truth's cavities are 2 mm below the closed surface; a mirror platter's depth noise makes wide dips "
@@ -345,11 +346,12 @@ class GapConfig(BlockConfig):
         "this, the bimodality test's min_gap_depth_m for each gap; shallower dips are depth noise on flat "
         "reflective metal or a board's dents (the backs of drives lying PCB side up); 0 = off")
     pocket_opening_cm2: float | None = Field(
-        0.5, ge=0, description="in the StateEstimator (with components and relations): a small gap "
+        0.3, ge=0, description="in the StateEstimator (with components and relations): a small gap "
         "(local_small_volume_cm3 to local_min_volume_cm3, local surface) whose opening is from this up to "
         "local_small_opening_cm2 is a pocket, kept only where it lies between two parts (a gap_between); elsewhere "
         "(an empty bay's corners, wall shadows) it is dropped. The detector alone keeps openings from "
-        "local_small_opening_cm2 only; None = off")
+        "local_small_opening_cm2 only; None = off. 0.5 until session 25; with walls drawn the renders' "
+        "pockets of 0.3-0.5 cm2 come out clean (the renderer truth keeps footprints from 0.275 cm2)")
     local_min_opening_piece: float = Field(
         0.5, ge=0, le=1, description="local surface, grid regions: drop a gap whose opening's largest connected piece "
         "holds less than this share of it (an opening scattered in pieces: wall shadows and noise beside an empty "

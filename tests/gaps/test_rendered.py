@@ -124,7 +124,8 @@ def test_small_pockets_with_a_wide_opening_are_kept_and_narrow_slivers_are_not()
     """Against the local surface a gap under ``local_min_volume_cm3`` (2 cm3) is kept from
     ``local_small_volume_cm3`` (0.3) on when its opening is at least ``local_small_opening_cm2``
     (1 cm2): a pocket between two parts, not one of the slivers the closing disc leaves in the
-    inside corners of an open floor (0.1-0.75 cm2 on rendered empty bays)."""
+    inside corners of an open floor (0.3-0.6 cm2 in the box-shaped emptied bays of the thesis-like
+    clouds). Between two parts the pipeline keeps pockets from ``pocket_opening_cm2`` (0.3 cm2) on."""
     rng = np.random.default_rng(int(np.random.SeedSequence().entropy % 2**32))
     kw = {"surface": "local", "roi": [-0.03, 0.03, -0.03, 0.03, 0.3, 0.5], "sor_alpha": 3.0}
     pocket = _plate_with((20, 32, 25, 35), 0.008, rng)  # 12 x 10 mm, 8 mm deep: 0.96 cm3
@@ -185,4 +186,7 @@ def test_a_closed_lid_still_has_no_gaps():
     for i in range(4):
         obs, _ = render_scene(np.random.default_rng([base, i]), size=(691, 493), stage="lid_on")
         res = GapDetector().detect(obs)
-        assert not res.gaps and res.surface_mode == "plane", (base, i, [g.volume_cm3 for g in res.gaps])
+        assert not res.gaps, (base, i, [g.volume_cm3 for g in res.gaps])
+        # the plane's answer stands, unless the drive fills the view (the local surface then looks
+        # anyway, docs/gaps.md "Close-ups get the local surface"; [5207217, 0] is one)
+        assert res.surface_mode == "plane" or res.no_table, (base, i)
