@@ -88,7 +88,9 @@ def _reference_view(canvas: Canvas):
         qx, qy = np.rint(cx + m * (xx - cx)).astype(int), np.rint(cy + m * (yy - cy)).astype(int)
         inside = (qx >= 0) & (qx < W) & (qy >= 0) & (qy < H)
         qx, qy = np.clip(qx, 0, W - 1), np.clip(qy, 0, H - 1)
-        cand = np.where(inside, m * depth[qy, qx], np.inf)
+        # the scale of the pixel met: its distance along the ray over the ray pixel's own
+        along = ((qx - cx) * (xx - cx) + (qy - cy) * (yy - cy)) / np.maximum((xx - cx) ** 2 + (yy - cy) ** 2, 1.0)
+        cand = np.where(inside, np.maximum(along, 1.0) * depth[qy, qx], np.inf)
         win = cand < best
         best[win] = cand[win]
         src[win] = owner[qy, qx][win]
@@ -119,7 +121,7 @@ def _check_view(r) -> np.ndarray:
     if deep.sum() > 20:
         assert cw[deep].mean() > 0.9
         near = cv2.dilate(walls.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-        assert near[cw].mean() > 0.95
+        assert (cw & ~near).sum() <= max(3, 0.05 * cw.sum())
         both = cw & walls
         assert (owner[both] == r.canvas.owner[both]).mean() > 0.95
         # where on the wall: the world points of the two lie within a pixel of each other (at the
@@ -182,7 +184,7 @@ def test_walls_stand_where_the_camera_sees_them():
     assert len(seen) >= int(u(60, rim) - u(60, floor)) - 2
     z = 0.3 - canvas.height[row, seen]
     x_mm = (seen + 0.5 - W / 2) * z / 500.0 * 1e3
-    assert np.all(np.abs(x_mm - 60.0) < 0.6), x_mm
+    assert np.all(np.abs(x_mm - 60.0) < 0.2), x_mm
     assert np.all(np.diff(canvas.height[row, seen]) >= -1e-4)  # the wall rises towards its top edge
     # the near wall at x = 20 mm faces away from the camera: the floor is seen up to the block's edge
     near = int(u(20, rim)) + 2

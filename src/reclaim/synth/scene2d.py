@@ -275,9 +275,10 @@ class Canvas:
         depth seen is ``min over m >= 1 of m D(c + m (p - c))``. The minimum over ``m`` in
         steps of one pixel at the image corner is taken by doubling (``log2`` of the steps
         warps): ``F_{k+1}(p) = min(F_k(p), s_k F_k(c + s_k (p - c)))`` with ``s_k`` the
-        ``2^k``-th step. Where the wall wins, the pixel takes the wall's depth, the part the
-        wall belongs to and its top's colour at the edge, darkened by ``shade`` and without
-        gloss or mirror (a wall seen at a grazing angle). The walls' world points (the depth
+        ``2^k``-th step. Where the wall wins, the pixel takes the wall's depth (measured again from
+        the pixel it came from), the part the wall belongs to and the colour of that part's top a
+        few pixels in from its edge, darkened by ``shade`` and without gloss or mirror (a wall
+        seen at a grazing angle). The walls' world points (the depth
         unprojected) lie on the vertical wall, so the cloud, the masks and the image agree.
         """
         H, W = self.shape
@@ -321,14 +322,24 @@ class Canvas:
             far *= np.float32(sc)
             take(far, cv2.warpAffine(fi, a, (W, H), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0))
         wall = fd < depth - np.float32(1e-5)
-        self.walls = wall
-        if not wall.any():
-            return wall
         yy, xx = np.nonzero(wall)
         src = fi[yy, xx].astype(np.intp)
         table = src < 0
         src = np.maximum(src, 0)
         sy, sx = np.divmod(src, W)
+        # the depth seen at the wall, again from the pixel it came from: the warps' scales are those of
+        # the pixels they meant to sample, the nearest pixel lies a little off them (near the centre by
+        # a large share of its radius), so the scale is that pixel's distance along the ray over the
+        # ray pixel's own
+        px, py = xx - cx, yy - cy
+        along = ((sx - cx) * px + (sy - cy) * py) / np.maximum(px * px + py * py, 1.0)
+        seen = np.where(table, depth[yy, xx], np.maximum(along, 1.0) * depth.ravel()[src]).astype(np.float32)
+        keep = seen < depth[yy, xx] - np.float32(1e-5)
+        wall[yy[~keep], xx[~keep]] = False
+        yy, xx, sy, sx, table, seen = yy[keep], xx[keep], sy[keep], sx[keep], table[keep], seen[keep]
+        self.walls = wall
+        if not len(yy):
+            return wall
         # the wall's colour: the top's a few pixels in from its edge (the edge pixel itself may
         # be the lower surface's, a warp's rounding away), blurred
         rr = np.maximum(np.hypot(sx - cx, sy - cy), 1.0)
@@ -336,7 +347,7 @@ class Canvas:
         ay = np.clip(np.rint(sy + 3.0 * (sy - cy) / rr), 0, H - 1).astype(np.intp)
         ax0, ay0 = int(ax.min()), int(ay.min())
         src_alb = cv2.GaussianBlur(self.albedo[ay0:int(ay.max()) + 1, ax0:int(ax.max()) + 1], (0, 0), 1.5)
-        self.height[yy, xx] = hc - fd[yy, xx]
+        self.height[yy, xx] = hc - seen
         self.zbuf[yy, xx] = np.maximum(self.zbuf[yy, xx], self.height[yy, xx])
         self.owner[yy, xx] = np.where(table, 0, self.owner[sy, sx])
         self.albedo[yy, xx] = src_alb[ay - ay0, ax - ax0] * np.float32(shade)
