@@ -557,6 +557,7 @@ def render_wire_scene(rng: np.random.Generator, *, size: tuple[int, int] = (704,
     wires, info = _add_wires(canvas, rng, n, ppm=ppm, low_m=low, thick_mm=thickness_mm)
     if distractors and base != "hdd" and rng.random() < 0.5:
         _add_clutter(canvas, rng, ppm, int(rng.integers(1, 4)), above_m=float(rng.uniform(1, 8)) * 1e-3)
+    canvas.perspective_walls()  # as the scene renderer: the sides of wires and parts facing the lens
     light = random_lighting(rng)
     env = room_environment(rng)
     radiance = shade(canvas.height, canvas.albedo.copy(), canvas.gloss, canvas.mirror, light=light, env=env,
