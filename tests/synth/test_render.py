@@ -69,8 +69,7 @@ def _reference_owner(canvas: Canvas, *, heights: bool = False):
 
 def _reference_view(canvas: Canvas):
     """What the camera sees of the layers' top faces with their vertical walls, by marching every
-    pixel's ray outwards in quarter-pixel steps (not the renderer's doubling): (owner, height, walls,
-    how far out (px) the wall's top edge was met)."""
+    pixel's ray outwards in quarter-pixel steps (not the renderer's doubling): (owner, height, walls)."""
     owner, height = _reference_owner(canvas, heights=True)
     proj = canvas.proj
     H, W = owner.shape
@@ -80,7 +79,6 @@ def _reference_view(canvas: Canvas):
     hc = proj.camera_z_m
     depth = hc - height.astype(np.float64)
     best, src = depth.copy(), owner.copy()
-    shift = np.zeros(depth.shape)
     top = float(height.max())
     reach = (top - float(height.min())) / (hc - top) * float(r.max())
     for k in range(1, int(math.ceil(reach / 0.25)) + 2):
@@ -94,9 +92,8 @@ def _reference_view(canvas: Canvas):
         win = cand < best
         best[win] = cand[win]
         src[win] = owner[qy, qx][win]
-        shift[win] = 0.25 * k
     walls = best < depth - 1e-5
-    return src, (hc - best).astype(np.float32), walls, shift
+    return src, (hc - best).astype(np.float32), walls
 
 
 def _check_view(r) -> np.ndarray:
@@ -104,7 +101,7 @@ def _check_view(r) -> np.ndarray:
     import cv2
 
     layer_owner, layer_height = _reference_owner(r.canvas, heights=True)
-    owner, height, walls, _ = _reference_view(r.canvas)
+    owner, height, walls = _reference_view(r.canvas)
     cw = r.canvas.walls
     assert cw is not None
     off = ~cw & ~walls

@@ -150,7 +150,8 @@ def _largest_filled(dev: np.ndarray, bridge_cells: int = 0) -> np.ndarray | None
     ``bridge_cells``: where the mask closed with a disc of this radius encloses a region more than
     ``_BRIDGED`` times as large, that closed mask's region is taken: a wall with an opening (the
     connector end of a 2.5" drive's casting, a notch the cloud does not see) then still encloses what
-    lies inside it. A closed wall keeps its own region, cell for cell; 0 = never closed.
+    lies inside it; then the same with a disc one and a half times as large, against the region taken
+    so far. A closed wall keeps its own region, cell for cell; 0 = never closed.
     """
     from scipy.ndimage import binary_closing, binary_fill_holes, label
 
@@ -165,12 +166,16 @@ def _largest_filled(dev: np.ndarray, bridge_cells: int = 0) -> np.ndarray | None
     foot = largest(dev)
     if foot is None or bridge_cells <= 0:
         return foot
-    r = int(bridge_cells)
-    yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
-    # padded, so that the closing's erosion does not eat the mask along the grid's edge
-    closed = binary_closing(np.pad(dev, r + 1), structure=(xx * xx + yy * yy) <= r * r)[r + 1:-r - 1, r + 1:-r - 1]
-    bridged = largest(closed)
-    return bridged if bridged is not None and bridged.sum() > _BRIDGED * foot.sum() else foot
+    # the disc, then one and a half times it where that still encloses a region _BRIDGED times as large
+    # (a 2.5" casting whose open end is wider than the first disc bridges)
+    for r in (int(bridge_cells), int(round(1.5 * bridge_cells))):
+        yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
+        # padded, so that the closing's erosion does not eat the mask along the grid's edge
+        closed = binary_closing(np.pad(dev, r + 1), structure=(xx * xx + yy * yy) <= r * r)[r + 1:-r - 1, r + 1:-r - 1]
+        bridged = largest(closed)
+        if bridged is not None and bridged.sum() > _BRIDGED * foot.sum():
+            foot = bridged
+    return foot
 
 
 #: a footprint closed over openings in its walls is taken when it is this many times as large
