@@ -464,10 +464,12 @@ class GapDetector:
                 continue
             vmin = max(cfg.min_volume_cm3, cfg.local_min_volume_cm3) if local else cfg.min_volume_cm3
             vmax = max(cfg.max_volume_cm3, cfg.local_max_volume_cm3) if local else cfg.max_volume_cm3
+            opening: tuple[float, float] | None = None  # (area cm2, mean depth m), measured once
             if local and cfg.local_small_volume_cm3 <= vol_cm3 < vmin:
                 # a small pocket between parts is kept where its opening is wide; the disc's corner
-                # slivers (an open floor's inside corners, widened by wall shadows) open less
-                area_cm2, mean_m = _opening_and_mean_depth(integ, vol_cm3)
+                # slivers (an open floor's inside corners) open less
+                opening = _opening_and_mean_depth(integ, vol_cm3)
+                area_cm2, mean_m = opening
                 if area_cm2 >= cfg.local_small_opening_cm2 and mean_m >= cfg.local_small_mean_depth_m:
                     vmin = max(cfg.min_volume_cm3, cfg.local_small_volume_cm3)
                 else:
@@ -495,7 +497,7 @@ class GapDetector:
                                                   vol_cm3, tuple(center)))
                     continue
             if cfg.min_mean_depth_m > 0:
-                mean_m = _opening_and_mean_depth(integ, vol_cm3)[1]
+                mean_m = (opening or _opening_and_mean_depth(integ, vol_cm3))[1]
                 if mean_m < cfg.min_mean_depth_m:
                     skipped.append(SkippedCluster(int(c), len(ci), f"{mean_m * 1e3:.2f} mm deep on average (volume "
                                                   f"over opening; >= {cfg.min_mean_depth_m * 1e3:g} mm needed)",

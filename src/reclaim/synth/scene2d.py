@@ -323,9 +323,8 @@ class Canvas:
             take(far, cv2.warpAffine(fi, a, (W, H), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0))
         wall = fd < depth - np.float32(1e-5)
         yy, xx = np.nonzero(wall)
+        # beyond the image (index -1) lies the table at depth hc, scaled by >= 1: it never wins
         src = fi[yy, xx].astype(np.intp)
-        table = src < 0
-        src = np.maximum(src, 0)
         sy, sx = np.divmod(src, W)
         # the depth seen at the wall, again from the pixel it came from: the warps' scales are those of
         # the pixels they meant to sample, the nearest pixel lies a little off them (near the centre by
@@ -333,10 +332,10 @@ class Canvas:
         # ray pixel's own
         px, py = xx - cx, yy - cy
         along = ((sx - cx) * px + (sy - cy) * py) / np.maximum(px * px + py * py, 1.0)
-        seen = np.where(table, depth[yy, xx], np.maximum(along, 1.0) * depth.ravel()[src]).astype(np.float32)
+        seen = (np.maximum(along, 1.0) * depth.ravel()[src]).astype(np.float32)
         keep = seen < depth[yy, xx] - np.float32(1e-5)
         wall[yy[~keep], xx[~keep]] = False
-        yy, xx, sy, sx, table, seen = yy[keep], xx[keep], sy[keep], sx[keep], table[keep], seen[keep]
+        yy, xx, sy, sx, seen = yy[keep], xx[keep], sy[keep], sx[keep], seen[keep]
         self.walls = wall
         if not len(yy):
             return wall
@@ -349,7 +348,7 @@ class Canvas:
         src_alb = cv2.GaussianBlur(self.albedo[ay0:int(ay.max()) + 1, ax0:int(ax.max()) + 1], (0, 0), 1.5)
         self.height[yy, xx] = hc - seen
         self.zbuf[yy, xx] = np.maximum(self.zbuf[yy, xx], self.height[yy, xx])
-        self.owner[yy, xx] = np.where(table, 0, self.owner[sy, sx])
+        self.owner[yy, xx] = self.owner[sy, sx]
         self.albedo[yy, xx] = src_alb[ay - ay0, ax - ax0] * np.float32(shade)
         self.gloss[yy, xx] = 0.0
         self.mirror[yy, xx] = 0.0
