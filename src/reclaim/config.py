@@ -462,7 +462,10 @@ class RelationsConfig(BlockConfig):
         "the cloud does not resolve) and are named by the parts around all of them; 0 (the default) = each gap "
         "is named by the parts along its own rim (40 before session 24: a cavity found beside the platter's moat "
         "was named by the moat's parts)")
-    gap_between_share: float = Field(0.12, ge=0, le=1, description="gap_between: least share of the band around the gap outline each of the two parts covers")
+    gap_between_share: float = Field(
+        0.05, ge=0, le=1, description="gap_between: least share of the band around the gap outline each of the two "
+        "parts covers (0.12 until session 26, still the truth's in reclaim.eval.predicates: a found opening lies a "
+        "little off the true one, so the second part's share comes out smaller)")
 
 
 class LcdConfig(BlockConfig):

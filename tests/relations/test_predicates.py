@@ -137,10 +137,13 @@ def test_full_resolution_masks_are_scaled():
     assert got == {p for p in truth if p[0] in ("screw_fastens", "contains")}
 
 
-@pytest.mark.parametrize("x_end", [352, 356])
+@pytest.mark.parametrize("x_end", [335, 345, 352, 356])
 def test_gap_between_takes_a_part_along_a_short_stretch_of_a_long_gap(x_end):
     """A long channel in the bay that reaches the platter only at its end: the platter covers
-    12-15 % of the band around the outline, enough by default (12 %), not at 15 %."""
+    7-14 % of the band around the outline, enough by default (5 %), not at 15 %; the truth of the
+    evaluation (12 %) names the pair only where the platter lines 12 % of it."""
+    from reclaim.eval.predicates import TRUTH_GAP_BETWEEN_SHARE, truth_relations
+
     h, w = 600, 800
     platter = np.zeros((h, w), bool)
     platter[:, 320:] = True
@@ -150,9 +153,12 @@ def test_gap_between_takes_a_part_along_a_short_stretch_of_a_long_gap(x_end):
     ctx = PredicateContext(gap_outlines_px={"gap_0": np.array([[40, 300], [x_end, 300], [x_end, 310], [40, 310]], float)})
     got = [p for p in derive(scene, context=ctx).predicates if p.name == "gap_between"]
     assert [p.args for p in got] == [("gap_0", "bay_0", "platter_0")]
-    assert 0.12 <= got[0].params["shares"][1] < 0.15
+    share = got[0].params["shares"][1]
+    assert 0.05 <= share < 0.15
     strict = derive(scene, config=RelationsConfig(gap_between_share=0.15), context=ctx).predicates
     assert not [p for p in strict if p.name == "gap_between"]
+    truth = [p for p in derive(scene, config=truth_relations(), context=ctx).predicates if p.name == "gap_between"]
+    assert bool(truth) == (share >= TRUTH_GAP_BETWEEN_SHARE)
 
 
 def test_nearby_gap_pieces_are_named_by_their_own_rims_or_as_one_cavity():

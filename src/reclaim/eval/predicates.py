@@ -53,12 +53,19 @@ from ..relations.predicates import mask_box
 from ..scene import Component, Gap, Predicate, Scene, Screw
 
 __all__ = ["SCORED", "RIM", "EntityMatch", "PredicateCounts", "PredicateEvaluation", "match_entities",
-           "truth_predicates", "gap_outlines_px", "evaluate_scene", "evaluate_synthetic", "tp_text"]
+           "truth_predicates", "truth_relations", "TRUTH_GAP_BETWEEN_SHARE", "gap_outlines_px", "evaluate_scene",
+           "evaluate_synthetic", "tp_text"]
 
 #: the predicates scored by default
 SCORED: tuple[str, ...] = ("screw_fastens", "contains", "next_to", "gap_between")
 #: the rim reading of ``gap_between`` (see :func:`evaluate_scene`), reported beside the strict one
 RIM = "gap_between_rim"
+#: the truth names a cavity (``gap_between``) by the two parts that each line at least this share of
+#: its rim band, on the exact masks and openings. It is fixed here, apart from the estimator's own
+#: ``relations.gap_between_share``: that one is a detector setting (a found opening lies a little off
+#: the true one, so a second part's share of its band comes out smaller), and changing it must not
+#: change what is scored against
+TRUTH_GAP_BETWEEN_SHARE = 0.12
 
 
 # ------------------------------------------------------------------------------------------
@@ -380,6 +387,16 @@ def gap_outlines_px(gaps: Iterable[Gap], rig: Any, *, image_angle_deg: float = 0
     return out
 
 
+def truth_relations(config: Any = None) -> Any:
+    """The relation thresholds the truth is derived with: ``config`` (default
+    :class:`~reclaim.config.RelationsConfig`) with ``gap_between_share`` :data:`TRUTH_GAP_BETWEEN_SHARE`.
+    """
+    from ..config import RelationsConfig
+
+    return (config if config is not None else RelationsConfig()).model_copy(
+        update={"gap_between_share": TRUTH_GAP_BETWEEN_SHARE})
+
+
 def truth_predicates(truth: Scene, *, outlines: Mapping[str, np.ndarray] | None = None,
                      config: Any = None, names: Sequence[str] = SCORED) -> list[Predicate]:
     """The truth's predicates: ``derive`` on the exact entities, with the renderer's ``screw_fastens``.
@@ -387,15 +404,15 @@ def truth_predicates(truth: Scene, *, outlines: Mapping[str, np.ndarray] | None 
     Args:
         truth: the true scene; its own ``screw_fastens`` predicates (when it has any) are kept.
         outlines: gap id -> opening outline in pixels (see :func:`gap_outlines_px`).
-        config: :class:`~reclaim.config.RelationsConfig` (defaults if None); its ``gap_group_px`` is
-            not used (the truth's cavities are whole).
+        config: :class:`~reclaim.config.RelationsConfig` (defaults, with ``gap_between_share``
+            :data:`TRUTH_GAP_BETWEEN_SHARE`, if None); its ``gap_group_px`` is not used (the truth's
+            cavities are whole).
         names: the predicates wanted.
     """
-    from ..config import RelationsConfig
     from ..relations import PredicateContext, derive_predicates
 
     # the truth's cavities are whole: no grouping of nearby openings into one cavity
-    config = (config if config is not None else RelationsConfig()).model_copy(update={"gap_group_px": 0.0})
+    config = (config if config is not None else truth_relations()).model_copy(update={"gap_group_px": 0.0})
     built = [p for p in truth.predicates if p.name == "screw_fastens" and p.value]
     plain = truth.replace(predicates=(), affordances=())
     derived = derive_predicates(plain, config=config, context=PredicateContext(gap_outlines_px=dict(outlines or {})))
@@ -419,7 +436,7 @@ def evaluate_scene(pred: Scene, truth: Scene, *, truth_preds: Sequence[Predicate
         outlines: truth gap outlines in pixels, for ``gap_between`` (see :func:`gap_outlines_px`).
         names: the predicates scored.
         match: the entity matching (default :func:`match_entities` with ``match_kw``).
-        config: relation thresholds for the truth's predicates.
+        config: relation thresholds for the truth's predicates (default :func:`truth_relations`).
         max_examples: at most this many wrong/missed predicates per name kept in ``errors``.
         rim_touch_px: the rim reading of ``gap_between`` (:data:`RIM`): a part borders a true
             cavity where it runs along the cavity's rim band for at least this length (px of a
@@ -512,7 +529,8 @@ def evaluate_synthetic(n: int, seed0: int = 900_000, *, stage: str | None = "lid
 
     Scene ``i`` is rendered from ``default_rng([seed0, i])`` (the shipped models were trained on
     other seeds); the truth's gap outlines are projected through the observation's rig as the
-    pipeline projects the detected ones.
+    pipeline projects the detected ones. The truth is derived with the estimator's relation
+    thresholds but the truth's own ``gap_between_share`` (:func:`truth_relations`).
 
     Args:
         n: number of scenes.
@@ -544,5 +562,5 @@ def evaluate_synthetic(n: int, seed0: int = 900_000, *, stage: str | None = "lid
         report = estimator.analyze(obs)
         outlines = gap_outlines_px(truth.gaps, obs.rig, image_angle_deg=obs.table_angle_deg or 0.0)
         total.add(evaluate_scene(report.scene, truth, outlines=outlines, names=names,
-                                 config=estimator.config.relations))
+                                 config=truth_relations(estimator.config.relations)))
     return total

@@ -23,7 +23,7 @@ Vocabulary (arguments are entity ids):
 ``wire_connects(wire, part_a, part_b)``
     the wire's two end points lie on two different parts (grown by ``next_to_px``).
 ``gap_between(gap, part_a, part_b)``
-    the two parts that cover the largest shares (>= ``gap_between_share``, 12 %, each) of a band
+    the two parts that cover the largest shares (>= ``gap_between_share``, 5 %, each) of a band
     of ``gap_between_px`` around the gap's opening outline in the image; with ``gap_group_px`` > 0
     (off by default), gaps whose openings come closer than that are pieces of one cavity and share
     the band of all their outlines.

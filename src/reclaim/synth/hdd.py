@@ -18,7 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .materials import _tint, material_patch, side_rng, value_noise, wear
+from .materials import _tint, deposits, material_patch, side_rng, value_noise, wear
 from .scene2d import NEG, Canvas, Layer, circle_mm, copy_where, rect_mm
 from .screwheads import HEAD_TYPE_NAMES, HEAD_TYPES, apply_host_artefact, artefact_layer, screw_layer
 
@@ -610,8 +610,16 @@ def build_hdd(canvas: Canvas, rng: np.random.Generator, *, stage: str | None = N
         fl_alb, fl_g, fl_m = material_patch(rng, fl_name, *bay.height.shape, px_per_mm=fl_ppm, wear_from=srng)
         if dull != 1.0:
             fl_alb *= np.float32(dull)
+        drng = side_rng(rng, 3)  # the deposits' own generator: the layout stays as it was
+        if fl_name == "dark_coating" and drng.random() < 0.5:  # a glossy black e-coat
+            fl_g *= np.float32(drng.uniform(1.4, 2.0))
+            fl_m += np.float32(drng.uniform(0.03, 0.1))
         for have, new in ((bay.albedo, fl_alb), (bay.gloss, fl_g), (bay.mirror, fl_m)):
             copy_where(have, new, cav)
+        res_amt = drng.uniform(0.4, 1.0) if drng.random() < 0.6 else 0.0
+        gas_amt = drng.uniform(0.3, 1.0) if drng.random() < 0.35 else 0.0
+        deposits(drng, bay.albedo, cav & np.isfinite(bay.height), px_per_mm=ppm,
+                 residue=res_amt, gasket=gas_amt)
         b.scratches(bay, int(rng.integers(10, 60)), strength=0.15,
                     length_px=30 * canvas.proj.px_per_mm(rim_h * 1e-3))
         if stage != "lid_on":

@@ -40,6 +40,7 @@ __all__ = [
     "flycut",
     "background",
     "room_environment",
+    "deposits",
     "kelvin_to_rgb",
     "random_lighting",
     "shade",
@@ -400,6 +401,60 @@ def wear(rng: np.random.Generator, albedo: np.ndarray, gloss: np.ndarray, mirror
     g, m = gloss.reshape(-1), mirror.reshape(-1)
     g[idx] *= np.clip(1.0 - 0.5 * sm - 0.6 * du, 0.2, 1.0)
     m[idx] *= np.clip(1.0 - 0.5 * la - 0.8 * du - 0.4 * sm, 0.0, 1.0)
+
+
+def deposits(rng: np.random.Generator, albedo: np.ndarray, inside: np.ndarray, *, px_per_mm: float,
+             residue: float = 0.0, gasket: float = 0.0) -> None:
+    """What an opened casting collects along its walls, in place: colour only (the heights, and the
+    gloss and mirror maps the stereo cloud's noise depends on, stay as they were).
+
+    * ``residue`` (0-1): dried lubricant and dust, whitish powdery patches on the floor within
+      about 8 mm of the walls, thickest in the corners (where a wall is near on two sides);
+    * ``gasket`` (0-1): black rubber left by the lid's seal, smears along the rim's inner edge
+      (0.3-2.5 mm from it), broken into pieces along the edge.
+
+    Args:
+        rng: the random generator (a side generator: the layout's draws stay as they were).
+        albedo: (H, W, 3) float32 albedo of the casting's patch (changed in place; C-contiguous).
+        inside: (H, W) bool, True on the cavity (floor), False on the rim.
+        px_per_mm: patch scale.
+        residue: strength of the floor's deposits (0 = none).
+        gasket: strength of the seal's rubber left on the rim (0 = none).
+    """
+    h, w = inside.shape
+    if h < 8 or w < 8 or (residue <= 0 and gasket <= 0):
+        return
+    # distances worked out at up to 4 px per mm: the deposits are mm-sized and soft
+    f = max(1, int(math.ceil(px_per_mm / 4.0)))
+    hh, ww, ppm = max(2, -(-h // f)), max(2, -(-w // f)), px_per_mm / f
+    ins = cv2.resize(inside.astype(np.uint8), (ww, hh), interpolation=cv2.INTER_NEAREST)
+    pad = np.pad(ins, 1)  # the patch's border is not a wall
+    d_in = cv2.distanceTransform(pad, cv2.DIST_L2, 3)[1:-1, 1:-1] / np.float32(ppm)  # mm to the rim, inside
+    d_out = cv2.distanceTransform(1 - pad, cv2.DIST_L2, 3)[1:-1, 1:-1] / np.float32(ppm)  # mm to the cavity
+    a_res = np.zeros((hh, ww), np.float32)
+    if residue > 0:
+        n = value_noise(rng, hh, ww, cell=max(2.0, 5.0 * ppm), octaves=3)
+        # a corner (two walls within reach) collects more than a straight wall: the mean distance
+        # over a disc of 6 mm is small there
+        near = np.clip(1.0 - d_in / 8.0, 0, 1) * (ins > 0)
+        corner = cv2.blur(near, (max(3, int(12 * ppm)) | 1,) * 2)
+        a_res = np.clip((n - 0.6 + 2.0 * corner) * 0.9, 0, 1) * np.sqrt(near) * np.float32(residue)
+        grain = rng.random((hh, ww)).astype(np.float32)  # powdery
+        a_res *= (0.45 + 0.55 * grain) * np.float32(0.8)
+    a_gas = np.zeros((hh, ww), np.float32)
+    if gasket > 0:
+        n = value_noise(rng, hh, ww, cell=max(2.0, 10.0 * ppm), octaves=2)
+        width = 0.8 + 1.7 * np.clip(0.5 + 0.5 * n, 0, 1)  # 0.8-2.5 mm
+        a_gas = ((d_out > 0.3) & (d_out < width) & (n > 0.3 - 1.2 * np.float32(gasket))).astype(np.float32)
+        a_gas = cv2.GaussianBlur(a_gas, (0, 0), 0.6)
+    if f > 1:
+        a_res, a_gas = (cv2.resize(a, (ww * f, hh * f), interpolation=cv2.INTER_LINEAR)[:h, :w] for a in (a_res, a_gas))
+    alb = albedo.reshape(-1, 3)
+    for a, col in ((a_res, (0.64, 0.63, 0.60)), (a_gas, (0.05, 0.05, 0.055))):
+        idx = np.flatnonzero(a > 0.01)
+        if len(idx):
+            av = a.reshape(-1)[idx, None]
+            alb[idx] = alb[idx] * (1.0 - av) + av * np.float32(col)
 
 
 # ------------------------------------------------------------------------------------------
