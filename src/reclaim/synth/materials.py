@@ -411,7 +411,7 @@ def deposits(rng: np.random.Generator, albedo: np.ndarray, inside: np.ndarray, *
     * ``residue`` (0-1): dried lubricant and dust, whitish powdery patches on the floor within
       about 8 mm of the walls, thickest in the corners (where a wall is near on two sides);
     * ``gasket`` (0-1): black rubber left by the lid's seal, smears along the rim's inner edge
-      (0.3-2.5 mm from it), broken into pieces along the edge.
+      (0.3-1.8 mm from it), broken into pieces along the edge (at 1, a little over half of it).
 
     Args:
         rng: the random generator (a side generator: the layout's draws stay as they were).
@@ -444,8 +444,8 @@ def deposits(rng: np.random.Generator, albedo: np.ndarray, inside: np.ndarray, *
     a_gas = np.zeros((hh, ww), np.float32)
     if gasket > 0:
         n = value_noise(rng, hh, ww, cell=max(2.0, 10.0 * ppm), octaves=2)
-        width = 0.8 + 1.7 * np.clip(0.5 + 0.5 * n, 0, 1)  # 0.8-2.5 mm
-        a_gas = ((d_out > 0.3) & (d_out < width) & (n > 0.3 - 1.2 * np.float32(gasket))).astype(np.float32)
+        width = 0.5 + 1.3 * np.clip(0.5 + 0.5 * n, 0, 1)  # 0.5-1.8 mm
+        a_gas = ((d_out > 0.3) & (d_out < width) & (n > 0.8 - np.float32(gasket))).astype(np.float32)
         a_gas = cv2.GaussianBlur(a_gas, (0, 0), 0.6)
     if f > 1:
         a_res, a_gas = (cv2.resize(a, (ww * f, hh * f), interpolation=cv2.INTER_LINEAR)[:h, :w] for a in (a_res, a_gas))
