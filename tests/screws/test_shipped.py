@@ -102,7 +102,9 @@ def test_cli_json_fields(tmp_path, capsys, detector):
 
 
 def test_collect_writes_crops_and_index(tmp_path, capsys):
-    obs, _ = render_scene(np.random.default_rng(_fresh_seeds(1)[0]), size=(691, 493), cloud=False)
+    # a drive with its screws in: a random stage can be an empty bay whose 2-3 px holes, defocused at
+    # this size, give no candidate at all (seed 2600007, 1 of 200 fresh drives)
+    obs, _ = render_scene(np.random.default_rng(_fresh_seeds(1)[0]), size=(691, 493), cloud=False, stage="lid_off")
     img = tmp_path / "drive.png"
     write_image(img, obs.rgb)
     out = tmp_path / "crops"

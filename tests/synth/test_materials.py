@@ -126,3 +126,37 @@ def test_flycut_marks_are_arcs_of_the_cutter_not_straight_bands():
     cols = [np.nonzero(jumps[r])[0] for r in (150, 200, 250)]
     assert all(len(c) for c in cols)
     assert not (np.array_equal(cols[0], cols[1]) and np.array_equal(cols[1], cols[2]))
+
+
+def test_deposits_lie_along_the_walls_and_the_rim_edge_only():
+    """Residue on the floor within 8 mm of the walls, rubber on the rim within 1.8 mm of the cavity,
+    nothing elsewhere, colour only; the same seed gives the same bytes."""
+    from reclaim.synth.materials import deposits
+
+    ppm = 6.0  # px per mm
+    h, w = 600, 900
+    inside = np.zeros((h, w), bool)
+    inside[60:540, 60:840] = True  # a box-shaped cavity, 80 x 130 mm, a 10 mm rim around it
+    base = np.full((h, w, 3), 0.2, np.float32)
+
+    def run(seed: int, **kw) -> np.ndarray:
+        alb = base.copy()
+        deposits(np.random.default_rng(seed), alb, inside, px_per_mm=ppm, **kw)
+        return np.abs(alb - base).max(axis=2)
+
+    res = run(3, residue=1.0)
+    yy, xx = np.mgrid[:h, :w]
+    d_wall = np.minimum.reduce([yy - 60, 539 - yy, xx - 60, 839 - xx]) / ppm  # mm to a wall, inside
+    assert res[inside & (d_wall > 8.5)].max() == 0 and res[~inside].max() == 0
+    near = inside & (d_wall < 3)
+    assert (res[near] > 0.05).mean() > 0.15  # a good part of the floor along the walls is covered
+    corner = inside & (yy < 120) & (xx < 120)
+    side = inside & (d_wall < 8) & (yy > 200) & (yy < 400) & (xx < 120)
+    assert res[corner].mean() > res[side].mean()  # thickest where two walls meet
+    gas = run(4, gasket=1.0)
+    d_cav = np.maximum.reduce([60 - yy, yy - 539, 60 - xx, xx - 839]) / ppm  # mm to the cavity, outside
+    assert gas[inside].max() == 0 and gas[~inside & (d_cav > 2.5)].max() == 0
+    ring = ~inside & (d_cav > 0.6) & (d_cav < 1.0)
+    assert 0.2 < (gas[ring] > 0.05).mean() < 0.9  # in pieces along the edge, not all round
+    assert np.array_equal(run(3, residue=1.0), res) and not np.array_equal(run(5, residue=1.0), res)
+    assert run(3).max() == 0  # nothing asked, nothing drawn

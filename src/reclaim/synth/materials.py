@@ -428,14 +428,14 @@ def deposits(rng: np.random.Generator, albedo: np.ndarray, inside: np.ndarray, *
     f = max(1, int(math.ceil(px_per_mm / 4.0)))
     hh, ww, ppm = max(2, -(-h // f)), max(2, -(-w // f)), px_per_mm / f
     ins = cv2.resize(inside.astype(np.uint8), (ww, hh), interpolation=cv2.INTER_NEAREST)
-    pad = np.pad(ins, 1)  # the patch's border is not a wall
-    d_in = cv2.distanceTransform(pad, cv2.DIST_L2, 3)[1:-1, 1:-1] / np.float32(ppm)  # mm to the rim, inside
-    d_out = cv2.distanceTransform(1 - pad, cv2.DIST_L2, 3)[1:-1, 1:-1] / np.float32(ppm)  # mm to the cavity
+    # mm to the rim, inside, and to the cavity, outside; the patch's border is neither a wall nor a cavity
+    d_in = cv2.distanceTransform(np.pad(ins, 1, constant_values=1), cv2.DIST_L2, 3)[1:-1, 1:-1] / np.float32(ppm)
+    d_out = cv2.distanceTransform(1 - np.pad(ins, 1), cv2.DIST_L2, 3)[1:-1, 1:-1] / np.float32(ppm)
     a_res = np.zeros((hh, ww), np.float32)
     if residue > 0:
         n = value_noise(rng, hh, ww, cell=max(2.0, 5.0 * ppm), octaves=3)
-        # a corner (two walls within reach) collects more than a straight wall: the mean distance
-        # over a disc of 6 mm is small there
+        # a corner (two walls within reach) collects more than a straight wall: the mean closeness
+        # to a wall over a 12 mm box is larger there
         near = np.clip(1.0 - d_in / 8.0, 0, 1) * (ins > 0)
         corner = cv2.blur(near, (max(3, int(12 * ppm)) | 1,) * 2)
         a_res = np.clip((n - 0.6 + 2.0 * corner) * 0.9, 0, 1) * np.sqrt(near) * np.float32(residue)
@@ -450,8 +450,9 @@ def deposits(rng: np.random.Generator, albedo: np.ndarray, inside: np.ndarray, *
     if f > 1:
         a_res, a_gas = (cv2.resize(a, (ww * f, hh * f), interpolation=cv2.INTER_LINEAR)[:h, :w] for a in (a_res, a_gas))
     alb = albedo.reshape(-1, 3)
-    for a, col in ((a_res, (0.64, 0.63, 0.60)), (a_gas, (0.05, 0.05, 0.055))):
-        idx = np.flatnonzero(a > 0.01)
+    # the residue stays on the floor and the rubber on the rim (the coarse grid's blend crosses the edge)
+    for a, col, where in ((a_res, (0.64, 0.63, 0.60), inside), (a_gas, (0.05, 0.05, 0.055), ~inside)):
+        idx = np.flatnonzero((a > 0.01) & where)
         if len(idx):
             av = a.reshape(-1)[idx, None]
             alb[idx] = alb[idx] * (1.0 - av) + av * np.float32(col)
