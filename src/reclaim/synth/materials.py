@@ -428,11 +428,11 @@ def deposits(rng: np.random.Generator, albedo: np.ndarray, inside: np.ndarray, *
     f = max(1, int(math.ceil(px_per_mm / 4.0)))
     hh, ww, ppm = max(2, -(-h // f)), max(2, -(-w // f)), px_per_mm / f
     ins = cv2.resize(inside.astype(np.uint8), (ww, hh), interpolation=cv2.INTER_NEAREST)
-    # mm to the rim, inside, and to the cavity, outside; the patch's border is neither a wall nor a cavity
-    d_in = cv2.distanceTransform(np.pad(ins, 1, constant_values=1), cv2.DIST_L2, 3)[1:-1, 1:-1] / np.float32(ppm)
-    d_out = cv2.distanceTransform(1 - np.pad(ins, 1), cv2.DIST_L2, 3)[1:-1, 1:-1] / np.float32(ppm)
+    # distances (mm) each measured only for what needs it; the patch's border is neither a wall nor a cavity
     a_res = np.zeros((hh, ww), np.float32)
     if residue > 0:
+        # to the rim, inside the cavity
+        d_in = cv2.distanceTransform(np.pad(ins, 1, constant_values=1), cv2.DIST_L2, 3)[1:-1, 1:-1] / np.float32(ppm)
         n = value_noise(rng, hh, ww, cell=max(2.0, 5.0 * ppm), octaves=3)
         # a corner (two walls within reach) collects more than a straight wall: the mean closeness
         # to a wall over a 12 mm box is larger there
@@ -443,6 +443,8 @@ def deposits(rng: np.random.Generator, albedo: np.ndarray, inside: np.ndarray, *
         a_res *= (0.45 + 0.55 * grain) * np.float32(0.8)
     a_gas = np.zeros((hh, ww), np.float32)
     if gasket > 0:
+        # to the cavity, on the rim
+        d_out = cv2.distanceTransform(1 - np.pad(ins, 1), cv2.DIST_L2, 3)[1:-1, 1:-1] / np.float32(ppm)
         n = value_noise(rng, hh, ww, cell=max(2.0, 10.0 * ppm), octaves=2)
         width = 0.5 + 1.3 * np.clip(0.5 + 0.5 * n, 0, 1)  # 0.5-1.8 mm
         a_gas = ((d_out > 0.3) & (d_out < width) & (n > 0.8 - np.float32(gasket))).astype(np.float32)
